@@ -1,0 +1,97 @@
+"""Does an object of a given size fit in a receptacle right now? Free-spot search.
+
+A receptacle region (:class:`ecl_sim.states.Region`, world frame) offers a spot for
+a ``[w, d, h]`` object when the object's footprint, in one of two orientations,
+lies inside the region and clear of every obstacle footprint whose height range
+meets the region's free space, and its height fits under the region's ceiling.
+The same search serves the task sampler (obstacles from the spec), the
+simulator's PutObject (obstacles from the live world) and the expert.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+
+import numpy as np
+
+from ecl_sim.geometry import Rect, rects_overlap
+from ecl_sim.states import Region
+
+GRID = 7
+GAP = 0.005
+
+
+def region_rect(r: Region) -> Rect:
+    """The region's world footprint (regions are axis-aligned: yaw is a multiple of 90)."""
+    c, s = abs(math.cos(math.radians(r.yaw))), abs(math.sin(math.radians(r.yaw)))
+    hx, hy = c * r.half[0] + s * r.half[1], s * r.half[0] + c * r.half[1]
+    return r.center[0] - hx, r.center[1] - hy, r.center[0] + hx, r.center[1] + hy
+
+
+# Receptacles whose load may overhang their support: a pan on a burner, a mug on the
+# coffee machine's drip tray. They offer their centre to anything that is too big.
+OVERHANG = ("StoveBurner", "CoffeeMachine")
+
+
+def free_spots(r: Region, size, obstacles: Iterable[tuple[Rect, float, float]],
+               grid: int = GRID, overhang: bool = False) -> list[tuple[float, float, float]]:
+    """Free (x, y, yaw) spots for a ``size`` object in region ``r``.
+
+    ``obstacles``: (footprint rect, zmin, zmax) of things that could be in the way.
+    Spots are ordered from the region's centre outwards. With ``overhang`` an object
+    larger than the region may sit centred on it.
+    """
+    if r.hang:
+        return [(r.center[0], r.center[1], r.yaw)]
+    if size[2] > r.height + 0.01:
+        return []
+    z0, z1 = r.center[2], r.center[2] + size[2]
+    blocks = [rect for rect, lo, hi in obstacles if lo < z1 - 0.005 and hi > z0 + 0.005]
+    x0, y0, x1, y1 = region_rect(r)
+    out = []
+    for yaw_off in (0.0, 90.0):
+        yaw = r.yaw + yaw_off
+        c, s = abs(math.cos(math.radians(yaw))), abs(math.sin(math.radians(yaw)))
+        hx = (c * size[0] + s * size[1]) / 2 + GAP
+        hy = (s * size[0] + c * size[1]) / 2 + GAP
+        if 2 * hx > x1 - x0 + 0.02 or 2 * hy > y1 - y0 + 0.02:
+            cx, cy = r.center[0], r.center[1]
+            rect = (cx - hx, cy - hy, cx + hx, cy + hy)
+            if overhang and not any(rects_overlap(rect, b) for b in blocks):
+                out.append((float(cx), float(cy), yaw % 360))
+            continue
+        xs = np.linspace(x0 + hx, x1 - hx, grid) if x1 - x0 > 2 * hx else [(x0 + x1) / 2]
+        ys = np.linspace(y0 + hy, y1 - hy, grid) if y1 - y0 > 2 * hy else [(y0 + y1) / 2]
+        for x in xs:
+            for y in ys:
+                rect = (x - hx, y - hy, x + hx, y + hy)
+                if not any(rects_overlap(rect, b) for b in blocks):
+                    out.append((float(x), float(y), yaw % 360))
+    cx, cy = r.center[0], r.center[1]
+    out.sort(key=lambda p: (math.hypot(p[0] - cx, p[1] - cy), p[2]))
+    return out
+
+
+def spec_obstacles(spec, exclude: set[str]) -> list[tuple[Rect, float, float]]:
+    """Obstacle footprints of a spec's fixtures and objects (except ``exclude``)."""
+    from ecl_sim.geometry import footprint
+    out = []
+    for t in spec.things():
+        if t.id in exclude:
+            continue
+        out.append((footprint(t.pose, t.size), t.pose.z, t.pose.z + t.size[2]))
+    return out
+
+
+def fits_in_spec(spec, size, holder_id: str) -> bool:
+    """Could an object of ``size`` be put in ``holder_id`` of the scene as specified?"""
+    from ecl_sim import meshes
+    from ecl_sim.states import world_regions
+    holder = spec.get(holder_id)
+    local = meshes.receptacle_regions(holder.cls, holder.size, holder.style)
+    regions = world_regions(holder, (holder.pose.x, holder.pose.y, holder.pose.z),
+                            holder.pose.yaw, 0.0, local)
+    obstacles = spec_obstacles(spec, {holder_id})
+    return any(free_spots(r, size, obstacles, grid=5, overhang=holder.cls in OVERHANG)
+               for r in regions)

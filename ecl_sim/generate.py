@@ -1,0 +1,1051 @@
+"""Demonstration datasets at scale: the scripted expert, recorded into :mod:`ecl_sim.dataset`.
+
+``generate(split, episodes, out, workers)`` fills ``<out>/<split>/`` with ``episodes``
+trajectories. It is deterministic and resumable:
+
+* **Episodes and seeds.** Episode ``k`` of split ``S`` uses scene
+  ``list_scenes(S)[k % n]``. Its attempt ``j`` (0, 1, ...) uses the seed
+  :func:`episode_seed` ``(S, k, j, seed)``: the task is ``sample_task(spec,
+  np.random.default_rng(seed))``, the language generator draws from
+  ``default_rng([seed, 1])``, and the env is reset with ``seed``. An attempt whose
+  task is infeasible or whose expert fails (or does not meet every goal condition) is
+  *rejected* (counted by reason) and the episode moves on to attempt ``j + 1``, up to
+  ``max_attempts``; an episode that exhausts them is *unfilled*. Which seed fills
+  episode ``k`` therefore never depends on scheduling, so "N accepted" and every
+  file's bytes are reproducible.
+* **Processes.** ``workers >= 1`` worker processes (``spawn``), each keeping one env,
+  take one episode at a time. A worker that raises, segfaults or is killed costs only
+  its episode, counted as ``crashed`` (with the error); a fresh worker replaces it.
+  ``workers=0`` runs in-process (no crash isolation; for debugging).
+* **Atomic, resumable output.** Workers write ``<split>/.tmp-<task_id>-<pid>``; the
+  parent renames it into place and then appends the manifest line (fsync). On start
+  :func:`ecl_sim.dataset.prepare_split` removes ``.tmp-*`` leftovers, torn manifest
+  lines and unlisted folders, and episodes already in the manifest are skipped: a rerun
+  after ``kill -9`` completes the set with identical files and no duplicates. Workers
+  die with their parent (``PR_SET_PDEATHSIG``), so a killed run leaves no writer behind.
+  ``<split>/generation.json`` pins the settings (seed, image size, RGB format, renderer):
+  resuming with different ones is refused. One writer per split at a time
+  (:class:`ecl_sim.dataset.SplitLock`, an ``flock`` the kernel drops if the writer dies).
+* Worker processes use the ``spawn`` start method: a script that calls :func:`generate`
+  with ``workers >= 1`` needs the usual ``if __name__ == "__main__":`` guard.
+* ``record=True`` also writes a Rerun recording of each accepted episode, logged live by
+  :class:`ecl_sim.recording.EpisodeRecorder` (with the privileged info), to
+  ``<out>/recordings/<split>/<task_id>.rrd`` (moved into place after the commit; outside
+  the checksummed trajectory folder).
+* ``executor="ray"`` runs the same jobs on Ray actors (optional extra ``ecl-sim[ray]``;
+  ``out`` must be on a filesystem the actors share).
+
+The summary (also what ``ecl generate --json`` prints) is described in :func:`generate`.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import shutil
+import signal
+import sys
+import tempfile
+import time
+import traceback
+from collections import Counter, deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ecl_sim import dataset as ds
+
+DEFAULT_MAX_ATTEMPTS = 10
+DEFAULT_SIZE = 224
+
+
+class Rejected(Exception):
+    """An attempt that yields no demonstration; ``reason`` is a short, countable string."""
+
+    def __init__(self, reason: str, expert_ran: bool = True, detail: str = ""):
+        super().__init__(f"{reason}: {detail}" if detail else reason)
+        self.reason = reason
+        self.expert_ran = expert_ran
+
+
+def episode_seed(split: str, episode: int, attempt: int, seed: int = 0) -> int:
+    """The seed of attempt ``attempt`` of episode ``episode`` (31-bit, from sha256)."""
+    h = hashlib.sha256(f"ecl-sim/{split}/{int(seed)}/{int(episode)}/{int(attempt)}".encode())
+    return int.from_bytes(h.digest()[:4], "big") & 0x7FFFFFFF
+
+
+@dataclass(frozen=True)
+class Job:
+    split: str
+    episode: int
+    scene_id: str
+    seed: int
+    max_attempts: int
+    out: str
+    record: bool = False
+
+
+# --------------------------------------------------------------------------------------
+# Recording one episode
+# --------------------------------------------------------------------------------------
+
+class TrajectoryRecorder:
+    """Collects one episode's frames (streamed to a :class:`~ecl_sim.dataset.TrajectoryWriter`),
+    actions and poses, and builds ``traj_data.json``."""
+
+    def __init__(self, split_dir: Path, tid: str, width: int, height: int, rgb_format: str):
+        self.writer = ds.TrajectoryWriter(split_dir, tid, rgb_format)
+        self.width, self.height = width, height
+        self.low_actions: list[dict] = []
+        self.poses: list[list[float]] = []
+        self.odometry: list[list[float]] = []
+        self.success: list[bool] = []
+        self.errors: list[str | None] = []
+
+    def frame(self, obs: dict, pose: dict) -> None:
+        self.writer.add_frame(obs["rgb"], obs["depth"], obs["instance"])
+        self.poses.append([float(pose["x"]), float(pose["y"]), float(pose["yaw"]),
+                           float(pose["horizon"])])
+        self.odometry.append([float(v) for v in np.asarray(obs["odometry"], np.float32)])
+
+    def step(self, action: dict, high_idx: int, success: bool, error: str | None,
+             object_id: str | None) -> None:
+        mask = action.get("mask")
+        rle = ds.encode_mask(mask) if mask is not None else None
+        self.low_actions.append({
+            "high_idx": int(high_idx),
+            "api_action": {"action": action["action"], "object_id": object_id},
+            "discrete_action": {"action": action["action"], "args": {"mask": rle}},
+        })
+        self.success.append(bool(success))
+        self.errors.append(error)
+
+    def abort(self) -> None:
+        self.writer.abort()
+
+    def finish(self, *, task: dict, tid: str, split: str, seed: int, episode: int,
+               attempt: int, scene: dict, program: list[dict], language: dict,
+               goal_conditions, extras: dict | None = None) -> tuple[Path, dict]:
+        n_high = len(program)
+        high_pddl = [{"high_idx": k,
+                      "discrete_action": {"action": sg["action"],
+                                          "args": [sg["target"]] + ([sg["receptacle"]]
+                                                                    if "receptacle" in sg else [])},
+                      "planner_action": dict(sg)}
+                     for k, sg in enumerate(program)]
+        high_pddl.append({"high_idx": n_high, "discrete_action": {"action": "NoOp", "args": []},
+                          "planner_action": {"action": "NoOp"}})
+        frames = self.writer.frames
+        ext = self.writer.rgb_format
+        images = []
+        for i in range(frames):
+            hi = self.low_actions[min(i, len(self.low_actions) - 1)]["high_idx"] \
+                if self.low_actions else 0
+            images.append({"low_idx": i, "high_idx": hi, "image_name": f"rgb_{i:05d}.{ext}"})
+        traj = {
+            "task_id": tid,
+            "task_type": task["task_type"],
+            "pddl_params": {k: task[k] for k in ("object_target", "parent_target",
+                                                  "mrecep_target", "toggle_target",
+                                                  "object_sliced")},
+            "scene": scene,
+            "plan": {"high_pddl": high_pddl, "low_actions": self.low_actions},
+            "images": images,
+            "turk_annotations": {"anns": [{"task_desc": language["task_desc"],
+                                           "high_descs": list(language["high_descs"])}]},
+            # --- ECL-Sim extras ---
+            "format_version": ds.FORMAT_VERSION,
+            "split": split,
+            "episode": int(episode),
+            "attempt": int(attempt),
+            "seed": int(seed),
+            "task": dict(task),
+            "expert_steps": len(self.low_actions),
+            "goal_conditions": [int(goal_conditions[0]), int(goal_conditions[1])],
+            "frames": frames,
+            "image_size": {"height": self.height, "width": self.width},
+            "rgb_format": ext,
+            "depth_scale": ds.DEPTH_SCALE,
+            "frame_files": {"rgb": f"{ds.FRAMES_DIR}/rgb_%05d.{ext}",
+                            "depth": f"{ds.FRAMES_DIR}/depth_%05d.png",
+                            "instance": f"{ds.FRAMES_DIR}/instance_%05d.png"},
+        }
+        traj.update(extras or {})
+        poses = {"pose": self.poses, "odometry": self.odometry, "success": self.success,
+                 "error": self.errors,
+                 "fields": {"pose": ["x", "y", "yaw_deg", "horizon_deg"],
+                            "odometry": ["forward_m", "left_m", "yaw_rad", "horizon_rad"]}}
+        try:
+            entry = self.writer.finish(traj, poses)
+        except BaseException:
+            self.writer.abort()
+            raise
+        entry.update(episode=int(episode), attempt=int(attempt), seed=int(seed),
+                     scene_id=scene["scene_id"], room_type=scene["room_type"],
+                     task_type=task["task_type"], goal_conditions=traj["goal_conditions"],
+                     expert_steps=traj["expert_steps"])
+        return self.writer.tmp, entry
+
+
+# --------------------------------------------------------------------------------------
+# Producers: what a worker runs for one attempt
+# --------------------------------------------------------------------------------------
+
+@dataclass
+class EnvProducer:
+    """The real producer: the scripted expert in :class:`ecl_sim.env.HouseholdEnv`."""
+
+    width: int = DEFAULT_SIZE
+    height: int = DEFAULT_SIZE
+    rgb_format: str = "png"
+    scenes_root: str | None = None
+    egl: bool = False
+
+    def setup(self) -> None:
+        from ecl_sim.env import HouseholdEnv
+        self.env = HouseholdEnv(width=self.width, height=self.height, egl=self.egl)
+        self._specs: dict = {}
+
+    def close(self) -> None:
+        env = getattr(self, "env", None)
+        if env is not None:
+            env.close()
+            self.env = None
+
+    def settings(self) -> dict:
+        return {"producer": "env", "width": self.width, "height": self.height,
+                "rgb_format": self.rgb_format, "renderer": "egl" if self.egl else "tiny"}
+
+    def _spec(self, scene_id: str):
+        from ecl_sim.splits import SCENES_DIR, load_scene
+        if scene_id not in self._specs:
+            root = Path(self.scenes_root) if self.scenes_root else SCENES_DIR
+            spec = load_scene(scene_id, root)
+            self._specs = {scene_id: spec}  # one scene at a time: k % n rarely repeats
+        return self._specs[scene_id]
+
+    def attempt(self, job: Job, attempt: int, seed: int) -> tuple[Path, dict]:
+        from ecl_sim.expert import ExpertFailure, run_expert
+        from ecl_sim.language import describe
+        from ecl_sim.programs import build_program
+        from ecl_sim.tasks import knife_class, sample_task, task_id
+
+        spec = self._spec(job.scene_id)
+        task = sample_task(spec, np.random.default_rng(seed))
+        if task is None:
+            raise Rejected("no feasible task", expert_ran=False, detail=job.scene_id)
+        tid = task_id(task, spec.scene_id, seed)
+        program = build_program(task, knife=knife_class(spec) or "Knife")
+        try:
+            language = describe(task, program, np.random.default_rng([seed, 1]), split=job.split)
+        except Exception as e:  # the generator is still being finished: count, do not crash
+            raise Rejected("language error", expert_ran=False,
+                           detail=f"{type(e).__name__}: {e}") from None
+        env = self.env
+        obs, info = env.reset(seed=seed, options={"spec": spec, "task": task})
+        split_dir = Path(job.out) / job.split
+        rec = TrajectoryRecorder(split_dir, tid, self.width, self.height, self.rgb_format)
+        rrd = None
+        try:
+            if job.record:
+                rrd = _open_recording(job, tid, language["task_desc"], self.width, self.height)
+                rrd[0].log_step(0, obs, info)
+            rec.frame(obs, info["privileged"]["agent"])
+            last: dict = {"info": info}
+            descs = language["high_descs"]
+
+            def on_step(action, obs, info, sg):
+                rec.step(action, sg, info["success"], info["error"],
+                         info["privileged"]["target"])
+                rec.frame(obs, info["privileged"]["agent"])
+                last["info"] = info
+                if rrd:
+                    rrd[0].log_step(len(rec.low_actions), obs, info, action=action["action"],
+                                    subgoal=descs[sg] if sg < len(descs) else "Stop")
+
+            try:
+                result = run_expert(env, task, on_step)
+            except ExpertFailure as e:
+                raise Rejected(e.reason, detail=str(e)) from None
+            if not result["success"]:
+                raise Rejected("goal not met",
+                               detail=f"{result['goal_met']}/{result['goal_total']}")
+            if [sg for sg in result["program"]] != program:
+                raise RuntimeError("the expert's program differs from build_program's")
+            priv = last["info"]["privileged"]
+            state = priv["state"]
+            a = spec.agent_start
+            scene = {"scene_id": spec.scene_id, "room_type": spec.room_type,
+                     "layout_id": spec.layout_id,
+                     "agent_start": {"x": a.x, "y": a.y, "yaw": a.yaw, "horizon": a.horizon},
+                     "layout_seed": spec.layout_seed, "placement_seed": spec.placement_seed,
+                     "spec_sha256": ds.sha256_bytes(spec.to_json().encode())}
+            extras = {
+                "final_state": state,
+                "final_state_sha256": ds.state_hash(state),
+                "start_state_sha256": ds.state_hash(env.unwrapped.start_state),
+                "instance_table": {str(k): list(v) for k, v in sorted(priv["instances"].items())},
+            }
+            extras["renderer"] = "egl" if self.egl else "tiny"
+            tmp, entry = rec.finish(task=task, tid=tid, split=job.split, seed=seed,
+                                    episode=job.episode, attempt=attempt, scene=scene,
+                                    program=program, language=language,
+                                    goal_conditions=(result["goal_met"], result["goal_total"]),
+                                    extras=extras)
+            if rrd:
+                rrd[0].close()
+                entry["_recording"] = (str(rrd[1]), str(rrd[2]))
+                rrd = None
+            return tmp, entry
+        except BaseException:
+            rec.abort()
+            if rrd:
+                try:
+                    rrd[0].close()
+                finally:
+                    Path(rrd[1]).unlink(missing_ok=True)
+            raise
+
+
+def _open_recording(job: Job, tid: str, instruction: str, width: int, height: int):
+    """A Rerun recorder (:mod:`ecl_sim.recording`) writing to a temporary ``.rrd``; the
+    parent moves it to ``<out>/recordings/<split>/<task_id>.rrd`` after the commit."""
+    from ecl_sim.recording import EpisodeRecorder as RerunRecorder
+    final = Path(job.out) / "recordings" / job.split / f"{tid}.rrd"
+    tmp = final.with_name(f"{ds.TMP_PREFIX}{tid}-{os.getpid()}.rrd")
+    return RerunRecorder(tmp, instruction, width, height, name=tid), tmp, final
+
+
+_SYNTH_TASK = {"task_type": "pick_and_place_simple", "object_target": "Apple",
+               "parent_target": "CounterTop", "mrecep_target": None, "toggle_target": None,
+               "object_sliced": False}
+_SYNTH_ACTIONS = ("MoveAhead", "MoveAhead", "RotateLeft", "MoveAhead", "LookDown",
+                  "PickupObject", "RotateRight", "MoveAhead", "PutObject")
+
+
+@dataclass
+class SyntheticProducer:
+    """A fast, env-free producer with the real format (for tests and I/O benchmarks).
+
+    Frames are seeded noise; poses follow the actions (MoveAhead moves 0.25 m).
+    Fault injection, by episode: ``reject`` maps an episode to how many of its first
+    attempts are rejected; ``raise_on`` episodes raise; ``segfault_on`` episodes kill
+    their worker with SIGSEGV; ``delay`` sleeps per frame.
+    """
+
+    width: int = 32
+    height: int = 24
+    steps: int = 6
+    rgb_format: str = "png"
+    reject: dict = field(default_factory=dict)
+    raise_on: tuple = ()
+    segfault_on: tuple = ()
+    delay: float = 0.0
+    fail_after_frames: int | None = None  # raise inside the writer after this many frames
+
+    def setup(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+    def settings(self) -> dict:
+        return {"producer": "synthetic", "width": self.width, "height": self.height,
+                "rgb_format": self.rgb_format, "steps": self.steps}
+
+    def attempt(self, job: Job, attempt: int, seed: int) -> tuple[Path, dict]:
+        from ecl_sim.programs import build_program
+        from ecl_sim.tasks import task_id
+        if attempt < int(self.reject.get(job.episode, 0)):
+            raise Rejected("injected rejection")
+        if job.episode in self.segfault_on:
+            os.kill(os.getpid(), signal.SIGSEGV)
+        if job.episode in self.raise_on:
+            raise ValueError(f"injected failure in episode {job.episode}")
+        rng = np.random.default_rng(seed)
+        task = dict(_SYNTH_TASK)
+        tid = task_id(task, job.scene_id, seed)
+        program = build_program(task)
+        rec = TrajectoryRecorder(Path(job.out) / job.split, tid, self.width, self.height,
+                              self.rgb_format)
+        h, w = self.height, self.width
+        pose = {"x": 1.0, "y": 1.0, "yaw": 0.0, "horizon": 30.0}
+
+        def obs(odom):
+            return {"rgb": rng.integers(0, 256, (h, w, 3), dtype=np.uint8),
+                    "depth": rng.uniform(0.3, 6.0, (h, w)).astype(np.float32),
+                    "instance": rng.integers(0, 40, (h, w)).astype(np.int32),
+                    "odometry": np.asarray(odom, np.float32)}
+        try:
+            last = obs(np.zeros(4))
+            rec.frame(last, pose)
+            names = list(_SYNTH_ACTIONS[: max(self.steps - 1, 0)]) + ["Stop"]
+            for t, name in enumerate(names):
+                if self.fail_after_frames is not None and rec.writer.frames >= self.fail_after_frames:
+                    raise OSError("injected write failure")
+                before = dict(pose)
+                action = {"action": name}
+                if name in ("PickupObject", "PutObject"):
+                    action["mask"] = last["instance"] == int(last["instance"][h // 2, w // 2])
+                if name == "MoveAhead":
+                    pose["x"] = round(pose["x"] + 0.25 * math.cos(math.radians(pose["yaw"])), 4)
+                    pose["y"] = round(pose["y"] + 0.25 * math.sin(math.radians(pose["yaw"])), 4)
+                elif name in ("RotateLeft", "RotateRight"):
+                    pose["yaw"] = (pose["yaw"] + (90.0 if name == "RotateLeft" else -90.0)) % 360
+                elif name == "LookDown":
+                    pose["horizon"] += 15.0
+                odom = _synthetic_odometry(before, pose)
+                hi = min(t * len(program) // max(len(names) - 1, 1), len(program) - 1) \
+                    if name != "Stop" else len(program)
+                rec.step(action, hi, True, None, "Apple_0" if "mask" in action else None)
+                last = obs(odom)
+                rec.frame(last, pose)
+                if self.delay:
+                    time.sleep(self.delay)
+            scene = {"scene_id": job.scene_id, "room_type": job.scene_id.split("_")[0],
+                     "layout_id": job.scene_id.rsplit("_", 1)[0],
+                     "agent_start": {"x": 1.0, "y": 1.0, "yaw": 0.0, "horizon": 30.0}}
+            language = {"task_desc": f"Put an apple on the counter ({seed}).",
+                        "high_descs": [f"Step {k}." for k in range(len(program))]}
+            return rec.finish(task=task, tid=tid, split=job.split, seed=seed,
+                              episode=job.episode, attempt=attempt, scene=scene,
+                              program=program, language=language, goal_conditions=(1, 1),
+                              extras={"synthetic": True})
+        except BaseException:
+            rec.abort()
+            raise
+
+
+def _synthetic_odometry(before: dict, after: dict) -> list[float]:
+    """The env's odometry convention (forward, left, dyaw rad, dhorizon rad)."""
+    dx, dy = after["x"] - before["x"], after["y"] - before["y"]
+    yaw = math.radians(before["yaw"])
+    dyaw = (after["yaw"] - before["yaw"] + 180.0) % 360.0 - 180.0
+    return [math.cos(yaw) * dx + math.sin(yaw) * dy, -math.sin(yaw) * dx + math.cos(yaw) * dy,
+            math.radians(dyaw), math.radians(after["horizon"] - before["horizon"])]
+
+
+# --------------------------------------------------------------------------------------
+# Running jobs
+# --------------------------------------------------------------------------------------
+
+def run_job(producer, job: Job) -> dict:
+    """All attempts of one episode, in this process: ``{"status": "accepted" | "unfilled" |
+    "crashed", "rejections": [[reason, expert_ran], ...], ...}``. An exception other than
+    :class:`Rejected` ends the episode as ``crashed`` (with ``error`` and ``traceback``)."""
+    rejections: list[list] = []
+    try:
+        for attempt in range(job.max_attempts):
+            seed = episode_seed(job.split, job.episode, attempt, job.seed)
+            try:
+                tmp, entry = producer.attempt(job, attempt, seed)
+            except Rejected as r:
+                rejections.append([r.reason, bool(r.expert_ran),
+                                   f"episode {job.episode} {job.scene_id} seed {seed}: {r}"])
+                continue
+            out = {"status": "accepted", "tmp": str(tmp), "entry": entry,
+                   "rejections": rejections}
+            rrd = entry.pop("_recording", None)
+            if rrd:
+                out["recording"] = rrd  # (tmp path, final path), moved after the commit
+            return out
+    except Exception as e:
+        return {"status": "crashed", "error": _error_text(e), "traceback": traceback.format_exc(),
+                "rejections": rejections}
+    return {"status": "unfilled", "rejections": rejections}
+
+
+def _error_text(e: BaseException) -> str:
+    """``Type: message (file.py:line in function)`` of the innermost frame."""
+    tb = traceback.extract_tb(e.__traceback__)
+    where = f" ({Path(tb[-1].filename).name}:{tb[-1].lineno} in {tb[-1].name})" if tb else ""
+    return f"{type(e).__name__}: {e}{where}"
+
+
+def _set_pdeathsig() -> None:
+    """Die with the parent (Linux): a killed generation leaves no worker writing."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except OSError:
+        pass
+
+
+def _worker_main(conn, producer, parent_pid: int) -> None:
+    _set_pdeathsig()
+    if os.getppid() != parent_pid:
+        os._exit(0)
+    try:
+        import cv2
+        cv2.setNumThreads(1)
+    except ImportError:
+        pass
+    ready = False
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            break
+        if job is None:
+            break
+        try:
+            if not ready:
+                producer.setup()
+                ready = True
+        except Exception as e:
+            result = {"status": "crashed", "error": _error_text(e),
+                      "traceback": traceback.format_exc(), "setup": True}
+        else:
+            result = run_job(producer, job)
+        if result["status"] == "crashed":
+            try:  # start from a clean env after an unexpected exception
+                producer.close()
+            except Exception:
+                pass
+            ready = False
+        try:
+            conn.send(result)
+        except (BrokenPipeError, OSError):
+            break
+    try:
+        producer.close()
+    except Exception:
+        pass
+
+
+def _signal_name(code: int | None) -> str:
+    if code is None:
+        return "unknown"
+    if code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit code {code}"
+
+
+def _run_local(jobs: list[Job], producer, workers: int, on_result) -> None:
+    import multiprocessing as mp
+    from multiprocessing.connection import wait
+
+    if workers == 0:
+        producer.setup()
+        try:
+            for job in jobs:
+                result = run_job(producer, job)
+                if result["status"] == "crashed":
+                    producer.close()
+                    producer.setup()
+                on_result(job, result)
+        finally:
+            producer.close()
+        return
+
+    ctx = mp.get_context("spawn")
+    queue = deque(jobs)
+    idle: list = []
+    busy: dict = {}  # conn -> (proc, job)
+    procs: dict = {}  # conn -> proc
+
+    def spawn():
+        parent, child = ctx.Pipe()
+        proc = ctx.Process(target=_worker_main, args=(child, producer, os.getpid()),
+                           daemon=True, name="ecl-generate-worker")
+        proc.start()
+        child.close()
+        procs[parent] = proc
+        return parent
+
+    def retire(conn):
+        proc = procs.pop(conn)
+        conn.close()
+        proc.join(timeout=5)
+        return proc
+
+    try:
+        for _ in range(min(workers, len(queue))):
+            idle.append(spawn())
+        while queue or busy:
+            while idle and queue:
+                conn = idle.pop()
+                job = queue.popleft()
+                try:
+                    conn.send(job)
+                except (BrokenPipeError, OSError):
+                    queue.appendleft(job)
+                    retire(conn)
+                    idle.append(spawn())
+                    continue
+                busy[conn] = job
+            if not busy:
+                break
+            ready = wait(list(busy) + [procs[c].sentinel for c in busy])
+            for conn in list(busy):
+                proc = procs[conn]
+                if conn in ready:
+                    try:
+                        result = conn.recv()
+                    except (EOFError, OSError):
+                        result = None
+                elif proc.sentinel in ready and not conn.poll():
+                    result = None
+                else:
+                    continue
+                job = busy.pop(conn)
+                if result is None:  # the worker died mid-episode
+                    pid = proc.pid
+                    proc = retire(conn)
+                    _remove_tmp_of(Path(job.out) / job.split, pid)
+                    on_result(job, {"status": "crashed", "rejections": [],
+                                    "error": f"worker process died ({_signal_name(proc.exitcode)})"})
+                    if queue:
+                        idle.append(spawn())
+                    continue
+                if result.get("status") == "crashed" and result.get("setup"):
+                    on_result(job, result)
+                    raise RuntimeError("a generation worker could not start its producer:\n"
+                                       + result.get("traceback", result.get("error", "")))
+                on_result(job, result)
+                if queue:
+                    idle.append(conn)
+                else:
+                    try:
+                        conn.send(None)
+                    except (BrokenPipeError, OSError):
+                        pass
+                    retire(conn)
+    finally:
+        for conn in list(procs):
+            try:
+                conn.send(None)
+            except (BrokenPipeError, OSError):
+                pass
+        for conn in list(procs):
+            proc = procs[conn]
+            proc.join(timeout=5)
+            if proc.is_alive():
+                proc.kill()
+                proc.join(timeout=5)
+            retire(conn)
+
+
+class _RayWorker:
+    def __init__(self, producer):
+        self.producer = producer
+        self.producer.setup()
+
+    def run(self, job: Job) -> dict:
+        result = run_job(self.producer, job)
+        if result["status"] == "crashed":
+            self.producer.close()
+            self.producer.setup()
+        return result
+
+
+def _import_ray():
+    try:
+        import ray
+    except ImportError:
+        raise RuntimeError("executor='ray' needs Ray, an optional extra that is not installed: "
+                           "pip install 'ecl-sim[ray]' (or use executor='local')") from None
+    return ray
+
+
+def _run_ray(jobs: list[Job], producer, workers: int, on_result) -> None:
+    ray = _import_ray()
+    if not ray.is_initialized():
+        ray.init(ignore_reinit_error=True, log_to_driver=False)
+    actor_cls = ray.remote(num_cpus=1)(_RayWorker)
+    queue = deque(jobs)
+    actors = [actor_cls.remote(producer) for _ in range(max(1, min(workers, len(jobs))))]
+    inflight: dict = {}
+    try:
+        while queue or inflight:
+            while actors and queue:
+                actor = actors.pop()
+                job = queue.popleft()
+                inflight[actor.run.remote(job)] = (actor, job)
+            done, _ = ray.wait(list(inflight), num_returns=1)
+            for ref in done:
+                actor, job = inflight.pop(ref)
+                try:
+                    result = ray.get(ref)
+                    actors.append(actor)
+                except ray.exceptions.RayActorError as e:
+                    result = {"status": "crashed", "rejections": [],
+                              "error": f"ray actor died: {e}"}
+                    try:
+                        ray.kill(actor)
+                    except Exception:
+                        pass
+                    if queue:
+                        actors.append(actor_cls.remote(producer))
+                except ray.exceptions.RayTaskError as e:
+                    result = {"status": "crashed", "rejections": [], "error": str(e)}
+                    actors.append(actor)
+                on_result(job, result)
+    finally:
+        for actor in actors + [a for a, _ in inflight.values()]:
+            try:
+                ray.kill(actor)
+            except Exception:
+                pass
+
+
+def _remove_tmp_of(split_dir: Path, pid: int | None) -> None:
+    if pid is None or not split_dir.exists():
+        return
+    for child in split_dir.iterdir():
+        if child.name.startswith(ds.TMP_PREFIX) and child.name.endswith(f"-{pid}"):
+            shutil.rmtree(child, ignore_errors=True)
+
+
+# --------------------------------------------------------------------------------------
+# The generation job
+# --------------------------------------------------------------------------------------
+
+def _check_settings(split_dir: Path, settings: dict) -> None:
+    path = split_dir / "generation.json"
+    if path.exists():
+        try:
+            old = json.loads(path.read_text())
+        except json.JSONDecodeError:
+            old = None
+        if old is not None and old != settings:
+            diff = {k: (old.get(k), settings.get(k)) for k in set(old) | set(settings)
+                    if old.get(k) != settings.get(k)}
+            raise ValueError(f"{split_dir} was generated with other settings "
+                             f"({', '.join(f'{k}: {a!r} -> {b!r}' for k, (a, b) in sorted(diff.items()))});"
+                             f" use the same settings to resume, or another --out")
+        if old is not None:
+            return
+    tmp = split_dir / f"{ds.TMP_PREFIX}generation-{os.getpid()}"
+    tmp.write_text(json.dumps(settings, indent=1, sort_keys=True) + "\n")
+    os.replace(tmp, path)
+
+
+def generate(split: str, episodes: int, out: str | Path, workers: int = 1, seed: int = 0,
+             executor: str = "local", progress: bool = True, record: bool = False,
+             width: int = DEFAULT_SIZE, height: int = DEFAULT_SIZE, rgb_format: str = "png",
+             max_attempts: int = DEFAULT_MAX_ATTEMPTS, scenes: list[str] | None = None,
+             producer=None, scenes_root: str | Path | None = None, egl: bool = False) -> dict:
+    """Generate (or complete) episodes ``0 .. episodes-1`` of ``split`` into ``out``.
+
+    Args:
+        scenes: scene ids to cycle through (default ``list_scenes(split)``).
+        producer: what runs an attempt (default :class:`EnvProducer` with ``width``,
+            ``height``, ``rgb_format``, ``scenes_root``); tests pass a
+            :class:`SyntheticProducer`.
+
+    Returns the summary: ``accepted`` (trajectories written by this run), ``already_done``
+    (skipped: in the manifest before), ``complete`` (all episodes now in the manifest),
+    ``unfilled`` (episodes whose ``max_attempts`` attempts were all rejected),
+    ``crashed`` (episodes whose worker raised or died) and ``crashes`` (their errors),
+    ``rejected`` / ``rejected_by_reason`` (attempts) with up to three
+    ``rejected_examples`` per reason (episode, scene, seed, detail), ``attempts``,
+    ``expert_success_rate`` (accepted demos whose final state meets every goal
+    condition, over accepted: 1.0 by construction, checked from the records),
+    ``expert_success_rate_attempted`` (accepted over attempts where the expert ran,
+    i.e. excluding infeasible scenes and language errors), ``by_task_type`` /
+    ``by_room_type`` (accepted by this run), ``frames``, ``bytes``, ``bytes_per_frame``
+    (frame files only), ``seconds``, ``traj_per_min``, ``dataset`` (the split's card).
+    """
+    from ecl_sim.splits import SPLITS, list_scenes
+    if split not in SPLITS:
+        raise ValueError(f"split: expected one of {', '.join(SPLITS)}, got {split!r}")
+    if not isinstance(episodes, int) or episodes < 0:
+        raise ValueError(f"episodes: expected a non-negative integer, got {episodes!r}")
+    if not isinstance(workers, int) or workers < 0:
+        raise ValueError(f"workers: expected a non-negative integer, got {workers!r}")
+    if executor not in ("local", "ray"):
+        raise ValueError(f"executor: expected 'local' or 'ray', got {executor!r}")
+    if executor == "ray":
+        _import_ray()  # fail before touching the output
+    if rgb_format not in ds.RGB_FORMATS:
+        raise ValueError(f"rgb_format: expected one of {ds.RGB_FORMATS}, got {rgb_format!r}")
+    if record:
+        try:
+            import ecl_sim.recording  # noqa: F401
+        except ImportError as e:
+            raise RuntimeError(f"record=True needs ecl_sim.recording and rerun-sdk ({e})") from None
+    t0 = time.perf_counter()
+    if producer is None:
+        producer = EnvProducer(width=width, height=height, rgb_format=rgb_format,
+                               scenes_root=str(scenes_root) if scenes_root else None, egl=egl)
+    scene_ids = list(scenes) if scenes else list_scenes(split)
+    if not scene_ids:
+        raise ValueError(f"split {split!r} has no scenes")
+    if record and not isinstance(producer, EnvProducer):
+        raise ValueError("record=True needs the env producer (recordings are of live episodes)")
+    out = Path(out)
+    split_dir = out / split
+    with ds.SplitLock(split_dir):
+        return _generate_locked(split, episodes, out, split_dir, scene_ids, producer, workers,
+                                seed, executor, progress, record, max_attempts, scenes, t0)
+
+
+def _generate_locked(split, episodes, out, split_dir, scene_ids, producer, workers, seed,
+                     executor, progress, record, max_attempts, scenes, t0) -> dict:
+    cleanup = ds.prepare_split(split_dir)
+    rec_dir = out / "recordings" / split
+    if rec_dir.exists():
+        for leftover in rec_dir.glob(f"{ds.TMP_PREFIX}*"):
+            leftover.unlink(missing_ok=True)
+    settings = {"format_version": ds.FORMAT_VERSION, "seed": int(seed),
+                "max_attempts": int(max_attempts), **producer.settings()}
+    if scenes:
+        settings["scenes"] = scene_ids
+    _check_settings(split_dir, settings)
+    done = {int(e["episode"]) for e in cleanup["entries"].values() if "episode" in e}
+    jobs = [Job(split, k, scene_ids[k % len(scene_ids)], int(seed), int(max_attempts),
+                str(out), bool(record))
+            for k in range(episodes) if k not in done]
+
+    stats = {"accepted": 0, "unfilled": 0, "crashed": 0, "attempts": 0, "expert_ran": 0,
+             "goal_met": 0, "frames": 0, "frame_bytes": 0, "bytes": 0}
+    reasons: Counter = Counter()
+    examples: dict[str, list[str]] = {}
+    by_type: Counter = Counter()
+    by_room: Counter = Counter()
+    crashes: list[dict] = []
+    unfilled: list[int] = []
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=len(jobs), unit="traj", desc=f"generate {split}", dynamic_ncols=True,
+                   smoothing=0.1)
+
+    def on_result(job: Job, result: dict) -> None:
+        for reason, ran, *detail in result.get("rejections", []):
+            reasons[reason] += 1
+            if detail and len(examples.setdefault(reason, [])) < 3:
+                examples[reason].append(detail[0])
+            stats["attempts"] += 1
+            stats["expert_ran"] += int(ran)
+        status = result["status"]
+        if status == "accepted":
+            entry = result["entry"]
+            try:
+                ds.commit_trajectory(result["tmp"], entry)
+            except FileExistsError:
+                shutil.rmtree(result["tmp"], ignore_errors=True)
+                if result.get("recording"):
+                    Path(result["recording"][0]).unlink(missing_ok=True)
+                reasons["duplicate task id"] += 1
+                stats["attempts"] += 1
+                status = "unfilled"
+            else:
+                if result.get("recording"):
+                    os.replace(*result["recording"])
+                stats["accepted"] += 1
+                stats["attempts"] += 1
+                stats["expert_ran"] += 1
+                met, total = entry.get("goal_conditions", (0, 0))
+                stats["goal_met"] += int(total > 0 and met == total)
+                stats["frames"] += int(entry.get("frames", 0))
+                stats["frame_bytes"] += int(entry.get("frame_bytes", 0))
+                stats["bytes"] += int(entry.get("bytes", 0))
+                by_type[entry.get("task_type")] += 1
+                by_room[entry.get("room_type")] += 1
+        if status == "unfilled":
+            stats["unfilled"] += 1
+            unfilled.append(job.episode)
+        elif status == "crashed":
+            stats["crashed"] += 1
+            crashes.append({"episode": job.episode, "scene_id": job.scene_id,
+                            "error": result.get("error", "?")})
+        if bar is not None:
+            bar.set_postfix(ok=stats["accepted"], rejected=sum(reasons.values()),
+                            crashed=stats["crashed"], refresh=False)
+            bar.update(1)
+
+    try:
+        if executor == "ray":
+            _run_ray(jobs, producer, max(workers, 1), on_result)
+        else:
+            _run_local(jobs, producer, workers, on_result)
+    finally:
+        if bar is not None:
+            bar.close()
+        card = ds.write_dataset_card(out)
+    seconds = time.perf_counter() - t0
+    entries = ds.read_manifest(split_dir)
+    have = {int(e["episode"]) for e in entries.values() if "episode" in e}
+    acc = stats["accepted"]
+    return {
+        "split": split, "out": str(out), "episodes": episodes,
+        "already_done": len(done & set(range(episodes))),
+        "accepted": acc,
+        "complete": all(k in have for k in range(episodes)),
+        "unfilled": stats["unfilled"], "unfilled_episodes": sorted(unfilled),
+        "crashed": stats["crashed"], "crashes": crashes,
+        "rejected": sum(reasons.values()),
+        "rejected_by_reason": dict(sorted(reasons.items())),
+        "rejected_examples": dict(sorted(examples.items())),
+        "attempts": stats["attempts"],
+        "expert_success_rate": round(stats["goal_met"] / acc, 4) if acc else None,
+        "expert_success_rate_attempted": (round(acc / stats["expert_ran"], 4)
+                                          if stats["expert_ran"] else None),
+        "by_task_type": dict(sorted(by_type.items())),
+        "by_room_type": dict(sorted(by_room.items())),
+        "frames": stats["frames"], "bytes": stats["bytes"],
+        "bytes_per_frame": round(stats["frame_bytes"] / stats["frames"], 1)
+        if stats["frames"] else None,
+        "seconds": round(seconds, 3),
+        "traj_per_min": round(acc / seconds * 60, 2) if seconds > 0 else None,
+        "cleanup": {k: v for k, v in cleanup.items() if k != "entries"},
+        "dataset": card["splits"].get(split),
+    }
+
+
+# --------------------------------------------------------------------------------------
+# Benchmark: `ecl bench generate`
+# --------------------------------------------------------------------------------------
+
+def _psnr(a: np.ndarray, b: np.ndarray) -> float:
+    mse = float(np.mean((a.astype(np.float64) - b.astype(np.float64)) ** 2))
+    return float("inf") if mse == 0 else 10 * math.log10(255.0 ** 2 / mse)
+
+
+def bench_generate(split: str = "train", episodes: int = 8, width: int = DEFAULT_SIZE,
+                   height: int = DEFAULT_SIZE, seed: int = 0, out: str | Path | None = None,
+                   workers: tuple[int, ...] = (1, 2), scenes_root: str | Path | None = None) -> dict:
+    """Throughput with 1 and 2 workers and storage per frame, measured on ``episodes``
+    episodes of ``split`` (fresh output folders, so nothing is resumed).
+
+    Returns ``traj_per_min_1_worker``, ``traj_per_min_2_workers``, ``bytes_per_frame``
+    (PNG RGB + 16-bit depth + 16-bit instance, the default format), the RGB share of it,
+    what JPEG q95 would take instead and its PSNR, and the acceptance figures.
+    """
+    result: dict = {"split": split, "episodes": episodes, "image_size": [height, width]}
+    base = Path(out) if out else Path(tempfile.mkdtemp(prefix="ecl-bench-generate-"))
+    try:
+        first = None
+        for w in workers:
+            s = generate(split, episodes, base / f"w{w}", workers=w, seed=seed, progress=False,
+                         width=width, height=height, scenes_root=scenes_root)
+            key = f"traj_per_min_{w}_worker" + ("s" if w != 1 else "")
+            result[key] = s["traj_per_min"]
+            result[f"seconds_{w}_worker" + ("s" if w != 1 else "")] = s["seconds"]
+            first = first or s
+        result.update(accepted=first["accepted"], rejected_by_reason=first["rejected_by_reason"],
+                      expert_success_rate=first["expert_success_rate"],
+                      expert_success_rate_attempted=first["expert_success_rate_attempted"],
+                      bytes_per_frame=first["bytes_per_frame"],
+                      frames_per_traj=(round(first["frames"] / first["accepted"], 1)
+                                       if first["accepted"] else None))
+        # RGB codecs on the frames just written.
+        png, jpg, psnr = [], [], []
+        for tdir in ds.trajectory_dirs(base / f"w{workers[0]}", split):
+            data = ds.load_trajectory(tdir, verify=False)
+            for i in range(0, data["frames"], max(1, data["frames"] // 10)):
+                rgb = ds.load_frame(tdir, i)["rgb"]
+                png.append(len(ds.encode_rgb(rgb, "png")))
+                j = ds.encode_rgb(rgb, "jpg")
+                jpg.append(len(j))
+                psnr.append(_psnr(rgb, ds.decode_rgb(Path("jpg"), j)))
+        if png:
+            result.update(rgb_png_bytes_per_frame=round(float(np.mean(png)), 1),
+                          rgb_jpg95_bytes_per_frame=round(float(np.mean(jpg)), 1),
+                          rgb_jpg95_psnr_db=round(float(np.mean(psnr)), 2),
+                          rgb_format="png")
+    finally:
+        if out is None:
+            shutil.rmtree(base, ignore_errors=True)
+    return result
+
+
+# --------------------------------------------------------------------------------------
+# CLI handlers (wired into tools/cli.py by the lead)
+# --------------------------------------------------------------------------------------
+
+def add_generate_arguments(p) -> None:
+    """``ecl generate --split S --episodes N --workers W --out DIR [--executor ray] [--record]
+    [--json] [--seed N] [--width W] [--height H] [--rgb-format png|jpg] [--max-attempts K]
+    [--egl] [--no-progress]``."""
+    from ecl_sim.splits import SPLITS
+    p.add_argument("--split", required=True, choices=list(SPLITS))
+    p.add_argument("--episodes", type=int, required=True, help="episodes 0..N-1 (resumes)")
+    p.add_argument("--workers", type=int, default=2, help="worker processes (0: in-process)")
+    p.add_argument("--out", required=True, help="dataset root")
+    p.add_argument("--executor", choices=["local", "ray"], default="local")
+    p.add_argument("--record", action="store_true", help="also write Rerun .rrd recordings")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--width", type=int, default=DEFAULT_SIZE)
+    p.add_argument("--height", type=int, default=DEFAULT_SIZE)
+    p.add_argument("--rgb-format", choices=list(ds.RGB_FORMATS), default="png")
+    p.add_argument("--max-attempts", type=int, default=DEFAULT_MAX_ATTEMPTS)
+    p.add_argument("--egl", action="store_true", help="render with PyBullet's EGL plugin")
+    p.add_argument("--no-progress", action="store_true")
+
+
+class CommandFailure(ValueError):
+    """A run-time failure turned into the CLI's one-line error (tools/cli.py catches
+    ValueError): Ray missing, the split locked by another run, a corrupt dataset."""
+
+
+def cmd_generate(args) -> dict:
+    try:
+        summary = generate(args.split, args.episodes, args.out, workers=args.workers,
+                           seed=args.seed, executor=args.executor,
+                           progress=not args.no_progress and not args.json,
+                           record=args.record, width=args.width, height=args.height,
+                           rgb_format=args.rgb_format, max_attempts=args.max_attempts,
+                           egl=getattr(args, "egl", False))
+    except RuntimeError as e:
+        raise CommandFailure(str(e)) from e
+    if args.json:
+        print(json.dumps(summary, indent=1, sort_keys=True))
+    else:
+        for k in ("accepted", "already_done", "complete", "unfilled", "crashed", "rejected",
+                  "rejected_by_reason", "expert_success_rate", "expert_success_rate_attempted",
+                  "by_task_type", "by_room_type", "bytes_per_frame", "seconds", "traj_per_min"):
+            print(f"{k:30s} {summary[k]}")
+        for c in summary["crashes"]:
+            print(f"crashed episode {c['episode']} ({c['scene_id']}): {c['error']}")
+    return summary
+
+
+def add_bench_generate_arguments(p) -> None:
+    """``ecl bench generate [--json] [--split S] [--episodes N] [--width W] [--height H]
+    [--seed N]``."""
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--split", default="train")
+    p.add_argument("--episodes", type=int, default=8)
+    p.add_argument("--width", type=int, default=DEFAULT_SIZE)
+    p.add_argument("--height", type=int, default=DEFAULT_SIZE)
+    p.add_argument("--seed", type=int, default=0)
+
+
+def cmd_bench_generate(args) -> dict:
+    try:
+        result = bench_generate(split=args.split, episodes=args.episodes, width=args.width,
+                                height=args.height, seed=args.seed)
+    except RuntimeError as e:
+        raise CommandFailure(str(e)) from e
+    if args.json:
+        print(json.dumps(result, sort_keys=True))
+    else:
+        for k, v in result.items():
+            print(f"{k:32s} {v}")
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m ecl_sim.generate ...`` (same arguments as ``ecl generate``)."""
+    import argparse
+    ap = argparse.ArgumentParser(prog="python -m ecl_sim.generate")
+    add_generate_arguments(ap)
+    summary = cmd_generate(ap.parse_args(argv))
+    return 0 if summary["crashed"] == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,220 @@
+"""Replay recorded demonstrations and check they reproduce exactly.
+
+:func:`replay` re-executes a trajectory's low-level actions in a *fresh* env built from
+the recorded scene, task and seed, passing each interaction's run-length-encoded mask
+(never the privileged ``object_id``), and compares every frame with the stored one:
+RGB pixel for pixel (PNG; for JPEG the re-encoded bytes), depth in stored millimetres,
+instance ids, the agent pose, each action's success, and at the end the world-state
+snapshot (by its sha256). The first difference found is reported.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ecl_sim import dataset as ds
+
+
+class ReplayMismatch(ValueError):
+    """Raised by the CLI handler when a replay does not match."""
+
+
+def _diff(name: str, stored: np.ndarray, fresh: np.ndarray) -> str | None:
+    if stored.shape != fresh.shape:
+        return f"{name} shape {stored.shape} vs replayed {fresh.shape}"
+    bad = stored != fresh
+    if bad.ndim == 3:
+        bad = bad.any(axis=2)
+    n = int(bad.sum())
+    if n == 0:
+        return None
+    r, c = np.argwhere(bad)[0]
+    return (f"{name}: {n} pixel(s) differ, first at (row {r}, col {c}): stored "
+            f"{stored[r, c].tolist()} vs replayed {fresh[r, c].tolist()}")
+
+
+def _compare_frame(traj_dir: Path, i: int, fmt: str, obs: dict) -> tuple[str, str] | None:
+    stored = ds.load_frame_raw(traj_dir, i, fmt)
+    if fmt == "png":
+        d = _diff("rgb", stored["rgb"], np.asarray(obs["rgb"]))
+    else:
+        rel = ds.frame_names(i, fmt)["rgb"]
+        same = (traj_dir / rel).read_bytes() == ds.encode_rgb(obs["rgb"], fmt)
+        d = None if same else "rgb: re-encoded JPEG bytes differ"
+    if d:
+        return "rgb", d
+    d = _diff("depth (mm)", stored["depth"], ds.quantize_depth(obs["depth"]))
+    if d:
+        return "depth", d
+    d = _diff("instance", stored["instance"].astype(np.int64),
+              np.asarray(obs["instance"]).astype(np.int64))
+    if d:
+        return "instance", d
+    return None
+
+
+def _mismatch(frame, field, detail, checked):
+    return {"matched": False, "first_mismatch": {"frame": frame, "field": field,
+                                                 "detail": detail},
+            "frames_checked": checked}
+
+
+def replay(traj_dir: str | Path, scenes_root: str | Path | None = None,
+           verify: bool = True, egl: bool = False) -> dict:
+    """Replay one trajectory; ``{"matched", "first_mismatch", "frames_checked", "task_id"}``.
+
+    ``first_mismatch`` is None or ``{"frame", "field", "detail"}`` with ``field`` one of
+    ``rgb``, ``depth``, ``instance``, ``pose``, ``success``, ``final_state``,
+    ``goal_conditions``, ``scene``, ``format``. Scenes load from ``scenes_root``
+    (default: the benchmark's ``scenes/``).
+    """
+    from ecl_sim.env import HouseholdEnv
+    from ecl_sim.splits import SCENES_DIR, load_scene
+
+    traj_dir = Path(traj_dir)
+    data = ds.load_trajectory(traj_dir, verify=verify)
+    out = {"task_id": data["task_id"], "dir": str(traj_dir)}
+    if data.get("synthetic"):
+        return {**out, **_mismatch(None, "format", "a synthetic trajectory cannot be replayed", 0)}
+    fmt = data.get("rgb_format", "png")
+    h, w = data["image_size"]["height"], data["image_size"]["width"]
+    spec = load_scene(data["scene"]["scene_id"], Path(scenes_root) if scenes_root else SCENES_DIR)
+    want = data["scene"].get("spec_sha256")
+    if want and ds.sha256_bytes(spec.to_json().encode()) != want:
+        return {**out, **_mismatch(None, "scene", f"scene {spec.scene_id} differs from the one "
+                                   "recorded (spec sha256)", 0)}
+    poses = data["poses"]
+    env = HouseholdEnv(width=w, height=h, egl=egl or data.get("renderer") == "egl")
+    try:
+        obs, info = env.reset(seed=int(data["seed"]), options={"spec": spec,
+                                                               "task": data["task"]})
+        checked = 0
+
+        def check(i, obs, info):
+            bad = _compare_frame(traj_dir, i, fmt, obs)
+            if bad:
+                return bad
+            a = info["privileged"]["agent"]
+            pose = [float(a["x"]), float(a["y"]), float(a["yaw"]), float(a["horizon"])]
+            if pose != poses["pose"][i]:
+                return "pose", f"stored {poses['pose'][i]} vs replayed {pose}"
+            return None
+
+        bad = check(0, obs, info)
+        if bad:
+            return {**out, **_mismatch(0, *bad, checked)}
+        checked = 1
+        lows = data["plan"]["low_actions"]
+        for t, low in enumerate(lows):
+            name = low["discrete_action"]["action"]
+            rle = low["discrete_action"]["args"].get("mask")
+            action = {"action": name}
+            if rle is not None:
+                action["mask"] = ds.decode_mask(rle, (h, w))
+            obs, _, terminated, truncated, info = env.step(action)
+            if bool(info["success"]) != bool(poses["success"][t]):
+                return {**out, **_mismatch(t + 1, "success",
+                                           f"action {t} ({name}) success stored "
+                                           f"{poses['success'][t]} vs replayed {info['success']} "
+                                           f"({info['error']})", checked)}
+            bad = check(t + 1, obs, info)
+            if bad:
+                return {**out, **_mismatch(t + 1, *bad, checked)}
+            checked += 1
+        state = info["privileged"]["state"]
+        if "final_state_sha256" in data and ds.state_hash(state) != data["final_state_sha256"]:
+            rec = data.get("final_state", {}).get("objects", {})
+            diff = sorted(k for k in set(rec) | set(state["objects"])
+                          if rec.get(k) != state["objects"].get(k))
+            return {**out, **_mismatch(checked - 1, "final_state",
+                                       f"state snapshot differs (objects {diff[:5]})", checked)}
+        met_total = list(info["privileged"]["goal_conditions"])
+        if met_total != list(data["goal_conditions"]):
+            return {**out, **_mismatch(checked - 1, "goal_conditions",
+                                       f"stored {data['goal_conditions']} vs replayed "
+                                       f"{met_total}", checked)}
+        return {**out, "matched": True, "first_mismatch": None, "frames_checked": checked}
+    finally:
+        env.close()
+
+
+def replay_many(dirs, scenes_root: str | Path | None = None, verify: bool = True) -> dict:
+    """Replay several trajectories (each in a fresh env):
+    ``{"checked", "matched", "mismatched": [{"dir", "first_mismatch"}], "errors": [...]}``.
+    A trajectory that cannot be read, or whose scene file is missing or malformed, counts
+    as checked and not matched (in ``errors``).
+    """
+    checked = matched = 0
+    mismatched, errors = [], []
+    for d in dirs:
+        checked += 1
+        try:
+            r = replay(d, scenes_root=scenes_root, verify=verify)
+        except (ds.DatasetError, FileNotFoundError, ValueError) as e:  # ValueError: SpecError
+            errors.append({"dir": str(d), "error": f"{type(e).__name__}: {e}"})
+            continue
+        if r["matched"]:
+            matched += 1
+        else:
+            mismatched.append({"dir": str(d), "first_mismatch": r["first_mismatch"]})
+    return {"checked": checked, "matched": matched, "mismatched": mismatched, "errors": errors}
+
+
+def _expand(paths) -> list[Path]:
+    """Trajectory folders from CLI arguments: a trajectory, a split folder or a root."""
+    out = []
+    for p in map(Path, paths):
+        if (p / ds.TRAJ_JSON).exists():
+            out.append(p)
+        elif (p / ds.MANIFEST).exists():
+            out.extend(p / tid for tid in ds.read_manifest(p))
+        elif p.is_dir() and any((c / ds.MANIFEST).exists() for c in p.iterdir() if c.is_dir()):
+            for c in sorted(p.iterdir()):
+                if (c / ds.MANIFEST).exists():
+                    out.extend(c / tid for tid in ds.read_manifest(c))
+        else:
+            out.append(p)  # let replay report it
+    return out
+
+
+def add_replay_arguments(p) -> None:
+    """``ecl replay TRAJ_DIR... [--json]`` (a split folder or dataset root expands to its
+    trajectories)."""
+    p.add_argument("dirs", nargs="+", metavar="TRAJ_DIR")
+    p.add_argument("--json", action="store_true")
+
+
+def cmd_replay(args) -> dict:
+    result = replay_many(_expand(args.dirs))
+    if args.json:
+        print(json.dumps(result, indent=1, sort_keys=True))
+    else:
+        for m in result["mismatched"]:
+            print(f"MISMATCH {m['dir']}: {m['first_mismatch']}")
+        for e in result["errors"]:
+            print(f"ERROR    {e['dir']}: {e['error']}")
+        print(f"{result['matched']} of {result['checked']} trajectories replay exactly")
+    if result["matched"] != result["checked"]:
+        raise ReplayMismatch(f"{result['checked'] - result['matched']} of {result['checked']} "
+                             f"trajectories did not replay exactly")
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+    ap = argparse.ArgumentParser(prog="python -m ecl_sim.replay")
+    add_replay_arguments(ap)
+    try:
+        cmd_replay(ap.parse_args(argv))
+    except ReplayMismatch as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

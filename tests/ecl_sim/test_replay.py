@@ -1,0 +1,176 @@
+"""Replaying generated demonstrations in a fresh env reproduces every frame and the final
+state; tampered recordings are caught at the right frame."""
+
+import argparse
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from ecl_sim import dataset as ds
+from ecl_sim.generate import generate
+from ecl_sim.replay import (ReplayMismatch, add_replay_arguments, cmd_replay, replay,
+                            replay_many)
+
+SCENES = ["bathroom_0002_p0", "kitchen_0001_p0"]
+SIZE = 64
+
+
+@pytest.fixture(scope="module")
+def real(tmp_path_factory):
+    from ecl_sim.splits import SCENES_DIR, generate_ref, scene_path, split_refs
+    if all(scene_path("train", s).exists() for s in SCENES):
+        root = SCENES_DIR
+    else:
+        root = tmp_path_factory.mktemp("scenes")
+        refs = {r.scene_id: r for r in split_refs("train")}
+        for s in SCENES:
+            p = scene_path("train", s, root)
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_text(generate_ref(refs[s]).to_json())
+    out = tmp_path_factory.mktemp("demos")
+    s = generate("train", len(SCENES), out, workers=0, width=SIZE, height=SIZE, scenes=SCENES,
+                 scenes_root=root, progress=False, record=True)
+    assert s["accepted"] == len(SCENES), s
+    return root, out, ds.trajectory_dirs(out, "train")
+
+
+def _copy(src, tmp_path):
+    """A writable copy of one trajectory (with its manifest line) to tamper with."""
+    dst = tmp_path / "train" / src.name
+    shutil.copytree(src, dst)
+    ds.append_manifest(dst.parent, ds.read_manifest(src.parent)[src.name])
+    return dst
+
+
+def test_generated_trajectories_replay_exactly(real):
+    root, _, dirs = real
+    r = replay_many(dirs, scenes_root=root)
+    assert r == {"checked": len(dirs), "matched": len(dirs), "mismatched": [], "errors": []}
+    one = replay(dirs[0], scenes_root=root)
+    assert one["matched"] and one["first_mismatch"] is None
+    assert one["frames_checked"] == ds.load_trajectory(dirs[0])["frames"]
+
+
+def test_replay_uses_masks_not_object_ids(real, tmp_path):
+    root, _, dirs = real
+    d = _copy(dirs[0], tmp_path)
+    p = d / ds.TRAJ_JSON
+    data = json.loads(p.read_text())
+    n = 0
+    for low in data["plan"]["low_actions"]:
+        if low["api_action"]["object_id"]:
+            low["api_action"]["object_id"] = "NoSuchObject_99"
+            n += 1
+    assert n > 0
+    p.write_text(json.dumps(data))
+    assert replay(d, scenes_root=root, verify=False)["matched"]
+
+
+def test_tampered_frame_is_reported(real, tmp_path):
+    root, _, dirs = real
+    d = _copy(dirs[1], tmp_path)
+    rel = ds.frame_names(3)["depth"]
+    depth = ds.load_frame_raw(d, 3)["depth"].copy()
+    depth[10, 20] += 7
+    (d / rel).write_bytes(ds.encode_u16(depth))
+    with pytest.raises(ds.DatasetError, match="depth_00003.png: checksum mismatch"):
+        replay(d, scenes_root=root)
+    r = replay(d, scenes_root=root, verify=False)
+    assert not r["matched"]
+    assert r["first_mismatch"]["frame"] == 3 and r["first_mismatch"]["field"] == "depth"
+    assert "(row 10, col 20)" in r["first_mismatch"]["detail"]
+
+
+def test_wrong_mask_is_reported(real, tmp_path):
+    root, _, dirs = real
+    d = _copy(dirs[0], tmp_path)
+    p = d / ds.TRAJ_JSON
+    data = json.loads(p.read_text())
+    lows = data["plan"]["low_actions"]
+    t = next(i for i, a in enumerate(lows) if a["discrete_action"]["args"]["mask"])
+    # point the first interaction at a single room-shell pixel: the action must fail
+    inst = ds.load_frame(d, t)["instance"]
+    r0, c0 = np.argwhere(inst == 0)[0]
+    lows[t]["discrete_action"]["args"]["mask"] = [int(r0 * SIZE + c0), 1]
+    p.write_text(json.dumps(data))
+    r = replay(d, scenes_root=root, verify=False)
+    assert not r["matched"]
+    assert r["first_mismatch"]["field"] == "success" and r["first_mismatch"]["frame"] == t + 1
+
+
+def test_cli_replay(real, capsys, tmp_path):
+    root, out, dirs = real
+    ap = argparse.ArgumentParser()
+    add_replay_arguments(ap)
+    import ecl_sim.replay as rp
+    orig = rp.replay
+    try:
+        rp.replay = lambda d, scenes_root=None, verify=True: orig(d, root, verify)
+        res = cmd_replay(ap.parse_args([str(dirs[0]), "--json"]))
+        assert res["matched"] == res["checked"] == 1
+        assert json.loads(capsys.readouterr().out)["matched"] == 1
+        res = cmd_replay(ap.parse_args([str(out / "train")]))  # a split folder expands
+        assert res["checked"] == len(dirs)
+        bad = _copy(dirs[1], tmp_path)
+        (bad / ds.frame_names(2)["rgb"]).unlink()
+        with pytest.raises(ReplayMismatch, match="1 of 1"):
+            cmd_replay(ap.parse_args([str(bad)]))
+        assert "rgb_00002.png" in capsys.readouterr().out
+    finally:
+        rp.replay = orig
+
+
+def test_record_writes_one_rerun_file_per_trajectory(real):
+    from ecl_sim.recording import read_recording
+    _, out, dirs = real
+    rrds = sorted((out / "recordings" / "train").iterdir())
+    assert [p.name for p in rrds] == sorted(f"{d.name}.rrd" for d in dirs)  # no leftovers
+    data = ds.load_trajectory(dirs[0], verify=False)
+    rec = read_recording(out / "recordings" / "train" / f"{dirs[0].name}.rrd")
+    assert rec["frames"] == data["frames"]
+    texts = [t for _, path, t in rec["text"] if path.endswith("instruction")]
+    assert texts == [data["turk_annotations"]["anns"][0]["task_desc"]]
+    # recordings live outside the trajectory folders: the checksummed files are unchanged
+    assert not any(p.suffix == ".rrd" for d in dirs for p in d.rglob("*"))
+
+
+def _reprojection_error(depth, src_depth, K, T):
+    h, w = depth.shape
+    v, u = np.mgrid[0:h, 0:w]
+    ok = depth > 0
+    z = depth[ok]
+    pts = np.stack([(u[ok] + 0.5 - K[0, 2]) * z / K[0, 0],
+                    (v[ok] + 0.5 - K[1, 2]) * z / K[1, 1], z, np.ones_like(z)])
+    src = (T @ pts)[:3]
+    src = src[:, src[2] > 0.1]
+    us = K[0, 0] * src[0] / src[2] + K[0, 2] - 0.5
+    vs = K[1, 1] * src[1] / src[2] + K[1, 2] - 0.5
+    inside = (us >= 0) & (us <= w - 1) & (vs >= 0) & (vs <= h - 1)
+    got = src_depth[np.rint(vs[inside]).astype(int), np.rint(us[inside]).astype(int)]
+    return float(np.median(np.abs(got - src[2, inside]))), float(inside.mean())
+
+
+def test_frame_pairs_geometry_on_real_frames(real):
+    """Target depth, back-projected with K and moved by T_source_target, lands on the
+    source frame's depth: the relative poses and intrinsics match the renderer."""
+    from ecl_sim.torch_dataset import FramePairs
+    _, out, _ = real
+    pairs = FramePairs(out, "train", num_sources=1, rgb="float_chw")
+    assert len(pairs) > 0
+    true_err, null_err = [], []
+    for k in range(0, len(pairs), max(1, len(pairs) // 8)):
+        it = pairs[k]
+        depth = it["target_depth"].numpy().astype(np.float64)
+        src_depth = it["source_depth"][0].numpy().astype(np.float64)
+        K = it["K"].numpy().astype(np.float64)
+        T = it["T_source_target"][0].numpy().astype(np.float64)
+        e, shared = _reprojection_error(depth, src_depth, K, T)
+        assert shared > 0.3  # most of the view is shared after a 0.25 m step
+        true_err.append(e)
+        null_err.append(_reprojection_error(depth, src_depth, K, np.eye(4))[0])
+    assert float(np.median(true_err)) < 0.03, true_err
+    # Without the motion the views disagree (on average: a view of the bare floor looks
+    # the same in depth after a step along it, so single pairs may not).
+    assert float(np.mean(null_err)) > 3 * float(np.mean(true_err)) + 0.02, null_err

@@ -1,0 +1,199 @@
+"""The `ecl` command: a thin command-line layer over the ecl_sim and ecl_agent packages."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from ecl_sim.spec import SpecError
+
+
+class CommandError(Exception):
+    """A user-facing failure: printed as one line, exit status 2."""
+
+
+def _print_json(obj) -> None:
+    print(json.dumps(obj, indent=1, sort_keys=True))
+
+
+# --- catalog ----------------------------------------------------------------------------
+
+def cmd_catalog(args) -> None:
+    from ecl_sim.catalog import catalog_json
+    data = catalog_json()
+    if args.json:
+        _print_json(data)
+        return
+    for c in data:
+        flags = [k for k in ("pickupable", "receptacle", "openable", "toggleable", "sliceable")
+                 if c[k]]
+        print(f"{c['name']:18s} {c['kind']:8s} {' '.join(flags)}")
+
+
+# --- scenes -----------------------------------------------------------------------------
+
+def cmd_scenes_list(args) -> None:
+    from ecl_sim.splits import list_scenes
+    for scene_id in list_scenes(args.split):
+        print(scene_id)
+
+
+def _load_spec(target: str):
+    from ecl_sim.spec import SceneSpec
+    from ecl_sim.splits import load_scene
+    path = Path(target)
+    if path.suffix == ".json" or path.exists():
+        if not path.exists():
+            raise CommandError(f"no such file: {path}")
+        return SceneSpec.load(path)
+    try:
+        return load_scene(target)
+    except FileNotFoundError as e:
+        raise CommandError(str(e)) from None
+
+
+def cmd_scenes_render(args) -> None:
+    from ecl_sim.render import render_scene
+    spec = _load_spec(args.scene)
+    for path in render_scene(spec, args.out):
+        print(path)
+
+
+def cmd_scenes_validate(args) -> None:
+    from ecl_sim.validate import ValidationError, check_scene
+    failed = 0
+    for target in args.files:
+        try:
+            check_scene(_load_spec(target))
+            print(f"ok    {target}")
+        except (SpecError, ValidationError) as e:
+            failed += 1
+            print(f"FAIL  {target}: {e}")
+    if failed:
+        raise CommandError(f"{failed} of {len(args.files)} scene(s) failed validation")
+
+
+def cmd_scenes_generate(args) -> None:
+    from ecl_sim.splits import SPLITS, regenerate, split_refs
+    from tqdm import tqdm
+    splits = args.split or list(SPLITS)
+    total = sum(len(split_refs(s)) for s in splits)
+    with tqdm(total=total, unit="scene", desc="generating") as bar:
+        reasons = regenerate(Path(args.out), workers=args.workers, splits=splits,
+                             progress=lambda ref: bar.update(1))
+    print(json.dumps({"scenes": total, "rejected_by_reason": reasons}, sort_keys=True))
+
+
+# --- bench ------------------------------------------------------------------------------
+
+def cmd_bench_scenes(args) -> None:
+    from tools.bench import bench_scenes
+    result = bench_scenes(n_cycles=args.cycles)
+    if args.json:
+        print(json.dumps(result, sort_keys=True))
+    else:
+        for k, v in result.items():
+            print(f"{k:28s} {v}")
+
+
+def cmd_bench_env(args) -> None:
+    from tools.bench import bench_env
+    result = bench_env(n=args.steps, resets=args.resets)
+    if args.json:
+        print(json.dumps(result, sort_keys=True))
+    else:
+        for k, v in result.items():
+            print(f"{k:28s} {v}")
+
+
+# --- demo -------------------------------------------------------------------------------
+
+def cmd_demo(args) -> None:
+    from ecl_sim.render import render_scene
+    from ecl_sim.splits import load_scene
+    out = Path(args.out) / "scenes"
+    ids = ["kitchen_0000_p0", "kitchen_1000_p0", "bathroom_0000_p0", "bathroom_2000_p0"]
+    for scene_id in ids:
+        paths = render_scene(load_scene(scene_id), out)
+        print(f"{scene_id}: {paths[0]} (+{len(paths) - 1} egocentric views)")
+    print(f"overview images written under {out}")
+
+
+# --- parser -----------------------------------------------------------------------------
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="ecl", description="ECL-Sim: households, demonstrations "
+                                 "and the Embodied Concept Learner")
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    c = sub.add_parser("catalog", help="the object catalog")
+    c.add_argument("--json", action="store_true", help="print the catalog as a JSON list")
+    c.set_defaults(func=cmd_catalog)
+
+    scenes = sub.add_parser("scenes", help="the frozen benchmark scenes").add_subparsers(
+        dest="scenes_command", required=True)
+    s = scenes.add_parser("list", help="scene ids of a split, one per line")
+    s.add_argument("--split", required=True, choices=["train", "valid_seen", "valid_unseen",
+                                                      "test_seen", "test_unseen"])
+    s.set_defaults(func=cmd_scenes_list)
+    s = scenes.add_parser("render", help="overview PNG and egocentric views of a scene")
+    s.add_argument("scene", help="scene id (e.g. kitchen_0003_p0) or a spec .json file")
+    s.add_argument("--out", required=True, help="output directory")
+    s.set_defaults(func=cmd_scenes_render)
+    s = scenes.add_parser("validate", help="validate scene spec files or ids")
+    s.add_argument("files", nargs="+")
+    s.set_defaults(func=cmd_scenes_validate)
+    s = scenes.add_parser("generate", help="regenerate the benchmark scene files")
+    s.add_argument("--out", default="scenes")
+    s.add_argument("--split", action="append", help="only this split (repeatable)")
+    s.add_argument("--workers", type=int, default=2)
+    s.set_defaults(func=cmd_scenes_generate)
+
+    bench = sub.add_parser("bench", help="benchmarks").add_subparsers(dest="bench_command",
+                                                                      required=True)
+    b = bench.add_parser("scenes", help="scene build time, triangles, memory")
+    b.add_argument("--json", action="store_true")
+    b.add_argument("--cycles", type=int, default=200)
+    b.set_defaults(func=cmd_bench_scenes)
+
+    b = bench.add_parser("env", help="env step cost, throughput, scaling, reset memory")
+    b.add_argument("--json", action="store_true")
+    b.add_argument("--steps", type=int, default=200)
+    b.add_argument("--resets", type=int, default=1000)
+    b.set_defaults(func=cmd_bench_env)
+
+    from ecl_sim.generate import (add_bench_generate_arguments, add_generate_arguments,
+                                  cmd_bench_generate, cmd_generate)
+    from ecl_sim.replay import add_replay_arguments, cmd_replay
+    g = sub.add_parser("generate", help="scripted-expert demonstrations")
+    add_generate_arguments(g)
+    g.set_defaults(func=cmd_generate)
+    r = sub.add_parser("replay", help="replay trajectories and check frames match")
+    add_replay_arguments(r)
+    r.set_defaults(func=cmd_replay)
+    b = bench.add_parser("generate", help="trajectories per minute (1, 2 workers), bytes/frame")
+    add_bench_generate_arguments(b)
+    b.set_defaults(func=cmd_bench_generate)
+
+    d = sub.add_parser("demo", help="the main job on built-in defaults")
+    d.add_argument("--out", default="runs/demo")
+    d.set_defaults(func=cmd_demo)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        status = args.func(args)
+    except (CommandError, SpecError, ValueError, KeyError, FileNotFoundError) as e:
+        print(f"ecl: error: {e}", file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        return 0
+    return status if isinstance(status, int) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
