@@ -25,6 +25,7 @@ import numpy as np
 from ecl_sim.actions import HORIZON_MAX, HORIZON_MIN, INTERACT_DISTANCE, LOOK_STEP, PLANNING_REACH
 from ecl_sim.camera import CameraPose
 from ecl_sim.catalog import CATALOG
+from ecl_sim.fit import disjoint_count
 from ecl_sim.geometry import point_rect_distance
 from ecl_sim.planner import actions_to, heading, look_actions, search
 from ecl_sim.programs import build_program
@@ -52,6 +53,7 @@ class Expert:
         self.bound: dict[str, str] = {}
         self.delivered: list[str] = []
         self.opened: list[str] = []
+        self.put_poses: dict[str, tuple] = {}  # object -> agent pose when it was put down
 
     # --- driving ------------------------------------------------------------------------
     def actions(self) -> Iterator[dict]:
@@ -66,7 +68,11 @@ class Expert:
         act: dict = {"action": name}
         if target is not None:
             act["mask"] = self._mask(target)
+        held = self.sim.held
         info = yield act
+        if name == "PutObject" and info and info["success"] and held is not None:
+            a = self.sim.agent
+            self.put_poses[held] = (a.x, a.y, a.yaw, a.horizon)
         if info is None:
             raise ExpertFailure("driver error", "no step info was sent back")
         if not info["success"]:
@@ -136,8 +142,10 @@ class Expert:
         if held is not None and self.sim.states[held].cls in CATALOG[cls].accepts:
             need = 2 if (self.task["task_type"] == "pick_two_obj_and_place"
                          and cls == self.task["parent_target"]) else 1
-            roomy = [i for i in ids if _disjoint_spots(self.sim.put_spots(i),
-                                                       self.sim._thing_spec[held].size) >= need]
+            size = self.sim._thing_spec[held].size
+            roomy = [i for i in ids
+                     if disjoint_count([(*pos[:2], yaw) for pos, yaw in self.sim.put_spots(i)],
+                                       size) >= need]
             if not roomy:
                 raise ExpertFailure("no room", f"no {cls} has room for {held}")
             ids = roomy
@@ -293,7 +301,13 @@ class Expert:
     def _goto(self, target: str):
         if interactable(self.sim, target):
             return
-        plan = plan_to(self.sim, target)
+        plan = None
+        held = self.sim.held
+        if held is not None and self.sim.states[held].cls in CATALOG[self.sim.states[target].cls].accepts:
+            plan = plan_to(self.sim, target, accept=_sees_free_spot(self.sim, target))
+        plan = plan or plan_to(self.sim, target)
+        if plan is None and target in self.put_poses:  # back to where it was put down
+            plan = plan_to_pose(self.sim, self.put_poses[target])
         if plan is None:
             raise ExpertFailure("not visible", f"no reachable pose sees {target}")
         for action in plan:
@@ -324,7 +338,18 @@ def _free_cells(sim) -> np.ndarray:
     return free
 
 
-def plan_to(sim, target: str) -> list[str] | None:
+def _sees_free_spot(sim, target: str):
+    """A pose test for putting: some free spot in ``target`` is in view and within reach."""
+    spots = [pos for pos, _ in sim.put_spots(target)]
+
+    def accept(pose: CameraPose, view) -> bool:
+        cam = pose.position
+        return any(float(np.linalg.norm(np.asarray(s) - cam)) <= INTERACT_DISTANCE - 0.05
+                   and sim._sees_point(target, s, pose, view) for s in spots)
+    return accept
+
+
+def plan_to(sim, target: str, reach: float = PLANNING_REACH, accept=None) -> list[str] | None:
     """The shortest action sequence to a pose from which ``target`` is interactable.
 
     Candidate poses (cell, heading, horizon) within reach are ranked by path length
@@ -341,7 +366,7 @@ def plan_to(sim, target: str) -> list[str] | None:
     cands = []
     for (i, j, k), d in dist.items():
         x, y = grid.point(i, j)
-        if point_rect_distance(x, y, 1.5, lo, hi) > PLANNING_REACH:
+        if point_rect_distance(x, y, 1.5, lo, hi) > reach:
             continue
         bearing = math.degrees(math.atan2(center[1] - y, center[0] - x))
         off = abs((bearing - 90 * k + 180) % 360 - 180)
@@ -358,25 +383,30 @@ def plan_to(sim, target: str) -> list[str] | None:
             if not HORIZON_MIN <= hh <= HORIZON_MAX:
                 continue
             x, y = grid.point(state[0], state[1])
-            if _pixels_from(sim, CameraPose(x, y, 90.0 * state[2], hh), idx) >= min_pixels(sim):
+            pose = CameraPose(x, y, 90.0 * state[2], hh)
+            view = sim.view_from(pose)
+            if int((view[0] == idx).sum()) >= min_pixels(sim) and (accept is None
+                                                                   or accept(pose, view)):
                 return actions_to(state, parent) + look_actions(a.horizon, hh)
     return None
 
 
-def _pixels_from(sim, pose: CameraPose, idx: int) -> int:
-    _, _, seg = sim.renderer.render(pose, sim.width, sim.height)
-    seg = np.where(seg < 0, 0, seg & ((1 << 24) - 1))
-    inst = sim._lut[np.clip(seg, 0, len(sim._lut) - 1)]
-    return int((inst == idx).sum())
-
-
-def _disjoint_spots(spots, size) -> int:
-    """How many of the (ordered) free spots can be used at once (0, 1 or 2)."""
-    if not spots:
-        return 0
-    r = max(size[0], size[1]) + 0.01
-    (x0, y0, _), _ = spots[0]
-    return 2 if any(abs(x - x0) >= r or abs(y - y0) >= r for (x, y, _), _ in spots[1:]) else 1
+def plan_to_pose(sim, pose: tuple) -> list[str] | None:
+    """The shortest action sequence to an exact (x, y, yaw, horizon) pose."""
+    grid = sim.grid
+    a = sim.agent
+    start_ij = grid.index(a.x, a.y)
+    goal_ij = grid.index(pose[0], pose[1])
+    if start_ij is None or goal_ij is None:
+        return None
+    free = _free_cells(sim)
+    free[start_ij] = True
+    free[goal_ij] = True
+    dist, parent = search((*start_ij, heading(a.yaw)), free)
+    goal = (*goal_ij, heading(pose[2]))
+    if goal not in dist:
+        return None
+    return actions_to(goal, parent) + look_actions(a.horizon, pose[3])
 
 
 def _horizon_to(x: float, y: float, center) -> float:

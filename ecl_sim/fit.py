@@ -73,6 +73,16 @@ def free_spots(r: Region, size, obstacles: Iterable[tuple[Rect, float, float]],
     return out
 
 
+def disjoint_count(spots, size) -> int:
+    """How many of the (ordered) free spots can be used at once, counting to 2."""
+    if not spots:
+        return 0
+    reach = max(size[0], size[1]) + 0.01
+    x0, y0 = spots[0][0], spots[0][1]
+    return 2 if any(abs(x - x0) >= reach or abs(y - y0) >= reach
+                    for x, y, *_ in spots[1:]) else 1
+
+
 def spec_obstacles(spec, exclude: set[str]) -> list[tuple[Rect, float, float]]:
     """Obstacle footprints of a spec's fixtures and objects (except ``exclude``)."""
     from ecl_sim.geometry import footprint
@@ -84,8 +94,8 @@ def spec_obstacles(spec, exclude: set[str]) -> list[tuple[Rect, float, float]]:
     return out
 
 
-def fits_in_spec(spec, size, holder_id: str) -> bool:
-    """Could an object of ``size`` be put in ``holder_id`` of the scene as specified?"""
+def fits_in_spec(spec, size, holder_id: str, count: int = 1) -> bool:
+    """Could ``count`` (1 or 2) objects of ``size`` be put in ``holder_id`` as specified?"""
     from ecl_sim import meshes
     from ecl_sim.states import world_regions
     holder = spec.get(holder_id)
@@ -93,5 +103,6 @@ def fits_in_spec(spec, size, holder_id: str) -> bool:
     regions = world_regions(holder, (holder.pose.x, holder.pose.y, holder.pose.z),
                             holder.pose.yaw, 0.0, local)
     obstacles = spec_obstacles(spec, {holder_id})
-    return any(free_spots(r, size, obstacles, grid=5, overhang=holder.cls in OVERHANG)
-               for r in regions)
+    spots = [sp for r in regions
+             for sp in free_spots(r, size, obstacles, grid=5, overhang=holder.cls in OVERHANG)]
+    return disjoint_count(spots, size) >= count

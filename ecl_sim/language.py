@@ -37,21 +37,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ecl_sim.catalog import CATALOG
-
-TASK_TYPES = (
-    "pick_and_place_simple",
-    "pick_two_obj_and_place",
-    "look_at_obj_in_light",
-    "pick_clean_then_place_in_recep",
-    "pick_heat_then_place_in_recep",
-    "pick_cool_then_place_in_recep",
-    "pick_and_place_with_movable_recep",
-)
-SEEN_SPLITS = ("train", "valid_seen", "test_seen")
-UNSEEN_SPLITS = ("valid_unseen", "test_unseen")
-SPLITS = SEEN_SPLITS + UNSEEN_SPLITS
-ACTIONS = ("GotoLocation", "PickupObject", "PutObject", "OpenObject", "CloseObject",
-           "ToggleObject", "SliceObject", "HeatObject", "CoolObject", "CleanObject")
+from ecl_sim.programs import ACTIONS
+from ecl_sim.splits import SEEN_SPLITS, SPLITS, UNSEEN_SPLITS
+from ecl_sim.tasks import TASK_TYPES
 
 TYPO_RATE = 0.025     # fraction of sentences that get one character-level typo
 DETAIL_RATE = 0.35    # chance an object with given details is referred to by them

@@ -15,10 +15,11 @@ the global stream), so several recorders can write at once. Entity layout:
 * ``/world`` — z-up world frame. ``/world/camera`` holds the camera pose
   (:class:`rerun.Transform3D` from :func:`ecl_sim.camera.camera_to_world`) and the
   pinhole (:func:`ecl_sim.camera.intrinsics`, OpenCV/RDF axes), so the images below
-  it back-project into the 3D view: ``rgb`` (JPEG), ``depth`` (ground truth,
-  float32 metres, exact), ``depth_est`` / ``depth_sigma`` (an agent's estimate and its
-  uncertainty), ``masks/gt`` (ground-truth instances mapped to class ids) and
-  ``masks/concepts`` (the agent's grounded concept masks).
+  it back-project into the 3D view: ``rgb`` (JPEG), ``depth`` (ground truth:
+  uint16 millimetres, or float32 metres with ``depth_format="f32"``),
+  ``depth_est`` / ``depth_sigma`` (an agent's estimate and its uncertainty),
+  ``masks/gt`` (ground-truth instances mapped to class ids) and ``masks/concepts``
+  (the agent's grounded concept masks).
   ``/world/trajectory`` is the agent's path, ``/world/nav_goal`` its current
   navigation goal, ``/world/navigable`` the free cells of the navigable grid.
 * ``/bev/gt`` — a ground-truth bird's-eye map drawn from the navigable grid
@@ -79,7 +80,7 @@ METRICS = "metrics"
 METRIC_GOALS = f"{METRICS}/goal_conditions"  # [met, total]
 METRIC_STEPS = f"{METRICS}/steps"  # [steps, failed actions]
 
-DEPTH_FORMATS = ("f32", "u16")
+DEPTH_FORMATS = ("u16", "f32")
 AGENT_LAYERS = ("depth", "depth_sigma", "concept_mask", "bev_semantic", "bev_obstacle",
                 "bev_explored", "nav_goal", "bev_frame")
 HISTORY_3D = 12  # steps of back-projected depth the 3D view keeps on screen
@@ -357,11 +358,12 @@ class EpisodeRecorder:
         application_id: Rerun application id; recordings of one id share viewer
             blueprints.
         jpeg_quality: RGB JPEG quality.
-        depth_format: ``"f32"`` (default) logs depth as the env's float32 metres,
-            exactly (``meter=1.0``); ``"u16"`` as uint16 millimetres (``meter=1000``,
-            within 0.5 mm, the dataset's precision), ~20 % smaller files. Measured at
-            300x300: ~35 vs ~28 KB a step in all (Rerun's LZ4 does well on the
-            axis-aligned rooms' depth).
+        depth_format: ``"u16"`` (default) logs depth as uint16 millimetres
+            (``meter=1000``): within 0.5 mm of the env's float depth, the precision
+            :mod:`ecl_sim.dataset` stores. ``"f32"`` logs the float32 metres exactly
+            (``meter=1.0``) but its files are larger: measured at 300x300, 27 vs 33 KB
+            a step on a navigation benchmark and 39 vs 61 KB a step on an expert episode
+            with agent layers (where f32 breaks the 50 KB a step budget).
         name: recording name shown in the viewer (default: the file stem).
         blueprint: the layout sent with the recording (default :func:`default_blueprint`,
             sent with the first step that has a navigable grid so the 3D eye fits the room).
@@ -372,7 +374,7 @@ class EpisodeRecorder:
 
     def __init__(self, path, instruction: str = "", width: int = 300, height: int = 300,
                  application_id: str = APPLICATION_ID, *, jpeg_quality: int = 85,
-                 depth_format: str = "f32", name: str | None = None,
+                 depth_format: str = "u16", name: str | None = None,
                  blueprint: rrb.Blueprint | None = None):
         if depth_format not in DEPTH_FORMATS:
             raise ValueError(f"depth_format: expected one of {DEPTH_FORMATS}, got {depth_format!r}")
@@ -830,14 +832,14 @@ def _scene_spec(scene_id: str):
 
 def bench_recording(scene: str = "kitchen_0000_p0", steps: int = 60, width: int = 300,
                     height: int = 300, out: str | Path = "/tmp/ecl_bench_recording.rrd",
-                    spec=None, depth_format: str = "f32", verbose: bool = True) -> dict:
+                    spec=None, depth_format: str = "u16", verbose: bool = True) -> dict:
     """Time ``env.step`` against ``log_step`` in the same run; report size per step.
 
     The agent cycles through navigation actions. Returns mean ``env.step`` and
     ``log_step`` wall times (ms), ``ratio`` (sum of log_step / sum of env.step wall time),
     ``ratio_median``, ``ratio_cpu`` (the same with the calling thread's CPU time), the
     file size and ``kb_per_step``.
-    Command line: ``python -m ecl_sim.recording [--steps N] [--size 300] [--depth-format u16]``.
+    Command line: ``python -m ecl_sim.recording [--steps N] [--size 300] [--depth-format f32]``.
     """
     import gymnasium as gym
 
@@ -906,7 +908,7 @@ if __name__ == "__main__":
     ap.add_argument("--steps", type=int, default=60)
     ap.add_argument("--size", type=int, default=300)
     ap.add_argument("--out", default="/tmp/ecl_bench_recording.rrd")
-    ap.add_argument("--depth-format", default="f32", choices=DEPTH_FORMATS)
+    ap.add_argument("--depth-format", default="u16", choices=DEPTH_FORMATS)
     a = ap.parse_args()
     print(json.dumps(bench_recording(a.scene, a.steps, a.size, a.size, a.out,
                                      depth_format=a.depth_format), indent=1))

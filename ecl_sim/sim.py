@@ -121,9 +121,8 @@ class Simulator:
     # --- observation --------------------------------------------------------------------
     def observe(self) -> Observation:
         rgb, depth, seg = self.renderer.render(self.agent.camera(), self.width, self.height)
-        seg = np.where(seg < 0, -1, seg & ((1 << 24) - 1))
-        inst = np.where(seg >= 0, self._lut[np.clip(seg, 0, len(self._lut) - 1)], 0)
-        self._last_instance = inst.astype(np.int32)
+        self._last_instance = self._instances(seg).astype(np.int32)
+        self._last_depth = depth
         return Observation(rgb=rgb, depth=depth, instance=self._last_instance)
 
     # --- privileged state ---------------------------------------------------------------
@@ -395,16 +394,24 @@ class Simulator:
             for x, y, yaw in free_spots(r, size, obstacles,
                                         overhang=self.states[target].cls in OVERHANG):
                 pos = (x, y, r.center[2] + 0.003)
-                hidden = not self._sees_point(target, pos)
-                spots.append((hidden, math.hypot(x - cam[0], y - cam[1]), pos, yaw))
-        spots.sort(key=lambda c: (c[0], c[1], c[3]))  # visible spots first, then nearest
+                # Prefer spots the agent sees and could reach again from where it stands.
+                awkward = (not self._sees_point(target, pos)
+                           or float(np.linalg.norm(np.array(pos) - cam)) > INTERACT_DISTANCE)
+                spots.append((awkward, math.hypot(x - cam[0], y - cam[1]), pos, yaw))
+        spots.sort(key=lambda c: (c[0], c[1], c[3]))
         return [(pos, yaw) for _, _, pos, yaw in spots]
 
-    def _sees_point(self, thing_id: str, point) -> bool:
-        """Is ``point`` on ``thing_id``'s surface visible in the last observation?"""
-        if not hasattr(self, "_last_instance"):
-            return False
-        T = camera_to_world(self.agent.camera())
+    def _sees_point(self, thing_id: str, point, pose: CameraPose | None = None,
+                    view: tuple | None = None) -> bool:
+        """Is ``point``, on ``thing_id``'s surface, itself in view (not hidden behind another
+        part of it)? ``view`` = (instance, depth) seen from ``pose``; default: the last
+        observation."""
+        if view is None:
+            if not hasattr(self, "_last_instance"):
+                return False
+            pose, view = self.agent.camera(), (self._last_instance, self._last_depth)
+        instance, depth = view
+        T = camera_to_world(pose)
         pc = T[:3, :3].T @ (np.asarray(point) - T[:3, 3])
         if pc[2] <= 0.05:
             return False
@@ -412,7 +419,13 @@ class Simulator:
         u, v = int(K[0, 0] * pc[0] / pc[2] + K[0, 2]), int(K[1, 1] * pc[1] / pc[2] + K[1, 2])
         if not (0 <= u < self.width and 0 <= v < self.height):
             return False
-        return self._last_instance[v, u] == self.instance_ids.index(thing_id)
+        return (instance[v, u] == self.instance_ids.index(thing_id)
+                and abs(float(depth[v, u]) - pc[2]) < 0.03)
+
+    def view_from(self, pose: CameraPose) -> tuple[np.ndarray, np.ndarray]:
+        """(instance ids, depth) seen from ``pose``: a privileged what-if render."""
+        _, depth, seg = self.renderer.render(pose, self.width, self.height)
+        return self._instances(seg), depth
 
     def _held_bounds(self):
         c = self.world.client
@@ -451,6 +464,16 @@ class Simulator:
         regions = self._regions_of(target)
         pos, _ = self.object_pose(self.held)
         return container_of(pos, regions, exclude=self.held) == target
+
+    def _visible_pixels(self, thing_id: str, pose: CameraPose | None = None) -> int:
+        """Pixels of ``thing_id`` in a fresh render from ``pose`` (default: the agent's)."""
+        inst, _ = self.view_from(pose or self.agent.camera())
+        return int((inst == self.instance_ids.index(thing_id)).sum())
+
+    def _instances(self, seg: np.ndarray) -> np.ndarray:
+        """PyBullet segmentation (body ids) -> instance ids."""
+        seg = np.where(seg < 0, 0, seg & ((1 << 24) - 1))
+        return self._lut[np.clip(seg, 0, len(self._lut) - 1)]
 
     def _overlaps_others(self, thing_id: str, target: str) -> bool:
         c = self.world.client

@@ -467,14 +467,15 @@ def _sizes(spec: SceneSpec, cls: str, sliced: bool) -> list[list[float]]:
     return out
 
 
-def _class_fits(facts: dict, sizes: list, recep_cls: str) -> bool:
-    """Some size fits in free space of some ``recep_cls`` instance (cached per call)."""
+def _class_fits(facts: dict, sizes: list, recep_cls: str, count: int = 1) -> bool:
+    """``count`` objects of some size fit in free space of one ``recep_cls`` instance
+    (cached per call)."""
     from ecl_sim.fit import fits_in_spec
     spec = facts["spec"]
-    key = (tuple(map(tuple, sizes)), recep_cls)
+    key = (tuple(map(tuple, sizes)), recep_cls, count)
     if key not in facts["fit_cache"]:
         holders = [t.id for t in spec.things() if t.cls == recep_cls]
-        facts["fit_cache"][key] = any(fits_in_spec(spec, size, h)
+        facts["fit_cache"][key] = any(fits_in_spec(spec, size, h, count)
                                       for size in sizes for h in holders)
     return facts["fit_cache"][key]
 
@@ -493,7 +494,8 @@ def _physically_fits(task: dict, facts: dict) -> bool:
             return False
         sizes = _sizes(spec, mrecep, False)
     parent = task["parent_target"]
-    return parent is None or _class_fits(facts, sizes, parent)
+    count = 2 if task["task_type"] == "pick_two_obj_and_place" else 1
+    return parent is None or _class_fits(facts, sizes, parent, count)
 
 
 def _candidates(task_type: str, facts: dict):

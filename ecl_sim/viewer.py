@@ -101,9 +101,10 @@ def record_trajectory(traj_dir, out, *, verify: bool = False, jpeg_quality: int 
     Frame ``i`` (the observation after ``i`` actions) becomes step ``i``. Instance ids
     are mapped to classes with the trajectory's ``instance_table`` when it has one, else
     with the scene's spec (spec order, then the slices each successful ``SliceObject``
-    made); the ground-truth BEV is drawn from the spec's navigable grid (a spec whose
-    sha256 differs from the trajectory's ``scene.spec_sha256`` is not used); without the scene file (looked up in ``scenes_root``,
-    default ``scenes/``) masks show background only.
+    made); the ground-truth BEV is drawn from the spec's navigable grid. The spec comes
+    from ``scenes_root`` (default ``scenes/``) and is not used when its sha256 differs
+    from the trajectory's ``scene.spec_sha256``; without table or spec, masks show
+    background only.
     Each interaction's mask (``discrete_action.args.mask``) is shown as the concept
     mask of the frame it was chosen on.
     """

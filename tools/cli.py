@@ -88,37 +88,51 @@ def cmd_scenes_generate(args) -> None:
 
 # --- bench ------------------------------------------------------------------------------
 
-def cmd_bench_scenes(args) -> None:
-    from tools.bench import bench_scenes
-    result = bench_scenes(n_cycles=args.cycles)
-    if args.json:
+def _print_figures(result: dict, as_json: bool) -> None:
+    if as_json:
         print(json.dumps(result, sort_keys=True))
     else:
         for k, v in result.items():
             print(f"{k:28s} {v}")
+
+
+def cmd_bench_scenes(args) -> None:
+    from tools.bench import bench_scenes
+    _print_figures(bench_scenes(n_cycles=args.cycles), args.json)
 
 
 def cmd_bench_env(args) -> None:
     from tools.bench import bench_env
-    result = bench_env(n=args.steps, resets=args.resets)
-    if args.json:
-        print(json.dumps(result, sort_keys=True))
-    else:
-        for k, v in result.items():
-            print(f"{k:28s} {v}")
+    _print_figures(bench_env(n=args.steps, resets=args.resets), args.json)
+
+
+def cmd_view(args) -> None:
+    from ecl_sim.viewer import ViewError, cmd_view as run
+    try:
+        run(args)
+    except ViewError as e:
+        raise CommandError(str(e)) from None
 
 
 # --- demo -------------------------------------------------------------------------------
 
 def cmd_demo(args) -> None:
+    """Scenes to look at, then a few expert demonstrations with their recordings."""
+    from ecl_sim.generate import generate
     from ecl_sim.render import render_scene
     from ecl_sim.splits import load_scene
-    out = Path(args.out) / "scenes"
-    ids = ["kitchen_0000_p0", "kitchen_1000_p0", "bathroom_0000_p0", "bathroom_2000_p0"]
-    for scene_id in ids:
-        paths = render_scene(load_scene(scene_id), out)
-        print(f"{scene_id}: {paths[0]} (+{len(paths) - 1} egocentric views)")
-    print(f"overview images written under {out}")
+    out = Path(args.out)
+    print("== 1/2 scenes: overview and egocentric images", flush=True)
+    for scene_id in ("kitchen_0000_p0", "bathroom_0001_p0", "kitchen_1000_p0", "bathroom_2000_p0"):
+        paths = render_scene(load_scene(scene_id), out / "scenes")
+        print(f"  {scene_id}: {paths[0]} (+{len(paths) - 1} egocentric views)")
+    print("== 2/2 expert demonstrations (valid_unseen) with Rerun recordings", flush=True)
+    summary = generate("valid_unseen", args.episodes, out / "demos", workers=args.workers,
+                       record=True, width=224, height=224)
+    print(f"  accepted {summary['accepted']} of {summary['episodes']} episodes, "
+          f"rejected {summary['rejected']} {summary['rejected_by_reason']}")
+    print(f"  demonstrations: {out / 'demos' / 'valid_unseen'}")
+    print(f"  recordings:     {out / 'demos' / 'recordings'}  (watch: ecl view FILE.rrd)")
 
 
 # --- parser -----------------------------------------------------------------------------
@@ -177,8 +191,15 @@ def build_parser() -> argparse.ArgumentParser:
     add_bench_generate_arguments(b)
     b.set_defaults(func=cmd_bench_generate)
 
+    from ecl_sim.viewer import add_arguments as add_view_arguments
+    v = sub.add_parser("view", help="watch an episode in the Rerun viewer")
+    add_view_arguments(v)
+    v.set_defaults(func=cmd_view)
+
     d = sub.add_parser("demo", help="the main job on built-in defaults")
     d.add_argument("--out", default="runs/demo")
+    d.add_argument("--episodes", type=int, default=4)
+    d.add_argument("--workers", type=int, default=2)
     d.set_defaults(func=cmd_demo)
     return ap
 

@@ -143,7 +143,8 @@ def test_episode_recording_roundtrip(tmp_path, episode):
     for k, (obs, info, _) in enumerate(episode):
         depth = r["depth"](k)
         assert depth.shape == (SIZE, SIZE) and depth.dtype == np.float32
-        assert np.array_equal(depth, obs["depth"])  # float32 metres, exactly
+        # Default depth_format "u16": millimetres, the dataset's precision.
+        assert np.abs(depth - obs["depth"]).max() <= 0.0005 + 1e-6
         classes = instance_classes(obs["instance"], info["privileged"]["instances"])
         assert np.array_equal(r["image"](k, "/world/camera/masks/gt"), classes)
         rgb = r["image"](k, "/world/camera/rgb")
@@ -169,12 +170,11 @@ def test_episode_recording_roundtrip(tmp_path, episode):
     _verify(path)
 
 
-def test_millimetre_depth_is_within_half_a_millimetre(tmp_path, episode):
-    path = _record(tmp_path / "u16.rrd", episode[:2], depth_format="u16")
+def test_float_depth_is_exact(tmp_path, episode):
+    path = _record(tmp_path / "f32.rrd", episode, depth_format="f32")
     r = read_recording(path)
-    assert "DepthImage:meter" in r["components"]["/world/camera/depth"]
-    for k, (obs, _, _) in enumerate(episode[:2]):
-        assert np.abs(r["depth"](k) - obs["depth"]).max() <= 0.0005 + 1e-6
+    for k, (obs, _, _) in enumerate(episode):
+        assert np.array_equal(r["depth"](k), obs["depth"])  # float32 metres, bit for bit
     _verify(path)
 
 
@@ -251,7 +251,7 @@ def test_depth_back_projects_where_the_renderer_saw_it(tmp_path, episode):
     """The logged pinhole + camera pose (RDF) put each depth pixel back on the ray the
     renderer drew it along: re-projecting with PyBullet's own matrices gives the pixel."""
     from ecl_sim.camera import CameraPose, projection_matrix, view_matrix
-    path = _record(tmp_path / "bp.rrd", episode)
+    path = _record(tmp_path / "bp.rrd", episode, depth_format="f32")
     r = read_recording(path)
     K = np.array(r["latest"]("/world/camera", "Pinhole:image_from_camera")[0]).reshape(3, 3).T
     assert r["latest"]("/world/camera", "Pinhole:camera_xyz") == [[3, 2, 5]]  # RDF
