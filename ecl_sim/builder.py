@@ -172,7 +172,9 @@ class Builder:
             return p.createCollisionShapeArray([p.GEOM_BOX] * len(centers), halfExtents=halves,
                                                collisionFramePositions=centers,
                                                physicsClientId=c)
-        return p.createCollisionShape(p.GEOM_MESH, vertices=asset.vertices.tolist(),
+        # The convex hull comes from the cached .obj: PyBullet reuses meshes it loaded from a
+        # file, whereas hulls passed as vertex lists leak across resetSimulation.
+        return p.createCollisionShape(p.GEOM_MESH, fileName=str(meshes.write_obj(asset, self.cache_dir)),
                                       physicsClientId=c)
 
     def _visual(self, asset) -> int:
