@@ -24,7 +24,6 @@ import numpy as np
 import pybullet as p
 
 from ecl_sim import meshes
-from ecl_sim.catalog import CATALOG
 from ecl_sim.geometry import polygon_bounds, polygon_edges
 from ecl_sim.materials import texture_file
 from ecl_sim.spec import FixtureSpec, ObjectSpec, SceneSpec

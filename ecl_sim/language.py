@@ -38,7 +38,7 @@ import numpy as np
 
 from ecl_sim.catalog import CATALOG
 from ecl_sim.programs import ACTIONS
-from ecl_sim.splits import SEEN_SPLITS, SPLITS, UNSEEN_SPLITS
+from ecl_sim.splits import SEEN_SPLITS, SPLITS, UNSEEN_SPLITS  # noqa: F401 (public)
 from ecl_sim.tasks import TASK_TYPES
 
 TYPO_RATE = 0.025     # fraction of sentences that get one character-level typo

@@ -357,7 +357,6 @@ def _table_or_island(room: _Room) -> None:
         return
     x0, y0, x1, y1 = polygon_bounds(room.footprint)
     island = rng.random() < 0.35
-    cls = "CounterTop" if island else "DiningTable"
     size = ([_uniform(rng, 1.0, 1.6), _uniform(rng, 0.7, 0.9), SLAB] if island
             else meshes.sample_size("DiningTable", rng))
     for _ in range(30):

@@ -217,7 +217,7 @@ def test_ray_executor(tmp_path):
     s = generate("train", 3, tmp_path / "ray", workers=2, executor="ray", progress=False,
                  producer=SyntheticProducer(raise_on=(1,)))
     assert s["accepted"] == 2 and s["crashed"] == 1
-    ref = generate("train", 3, tmp_path / "ref", workers=0, progress=False,
+    generate("train", 3, tmp_path / "ref", workers=0, progress=False,
                    producer=SyntheticProducer(raise_on=(1,)))
     assert _snapshot(tmp_path / "ray") == _snapshot(tmp_path / "ref")
 

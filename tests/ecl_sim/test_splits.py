@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
 from ecl_sim.builder import Builder
