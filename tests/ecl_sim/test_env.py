@@ -298,3 +298,18 @@ def test_same_seed_same_actions_same_observations():
         runs.append(np.stack(frames))
         env.close()
     assert np.array_equal(runs[0], runs[1])
+
+
+def test_remaining_failure_reasons_change_nothing(make_env):
+    env, drv = make_env(find_scene(fixtures=("Fridge", "CoffeeMachine"), objects=("Apple", "Knife")))
+    fridge = drv.first("Fridge")
+    before = env.sim.snapshot()
+    assert drv.act("CloseObject", fridge)["error"] == "already closed"
+    assert drv.act("ToggleObjectOff", drv.first("CoffeeMachine"))["error"] == "already off"
+    assert env.sim.snapshot() == before
+    knife = drv.first("Knife", where=lambda i: not _inside_closed(env, i))
+    assert drv.act("PickupObject", knife)["success"]
+    assert drv.act("SliceObject", fridge)["error"] == "not sliceable"
+    machine = drv.first("CoffeeMachine")
+    info = drv.act("PutObject", machine)
+    assert info["error"] == "CoffeeMachine does not accept Knife" and env.sim.held == knife
