@@ -32,7 +32,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ecl_sim.actions import ACTIONS, ActionError, action_name
+from ecl_sim.actions import ACTIONS, INTERACTION, ActionError, action_name
 from ecl_sim.camera import FAR
 from ecl_sim.navgrid import GRID
 from ecl_sim.sim import Simulator
@@ -174,7 +174,7 @@ class HouseholdEnv(gym.Env):
 
 
 def _is_interaction(name: str) -> bool:
-    return name not in ("MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown", "Stop")
+    return name in INTERACTION
 
 
 def _parse_action(action):

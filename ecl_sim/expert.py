@@ -331,9 +331,10 @@ def _free_cells(sim) -> np.ndarray:
     """Navigable cells, minus those blocked by open doors and drawers."""
     grid = sim.grid
     free = grid.free.copy()
+    doors = sim.door_rects()  # computed once, not per cell
     for i, j in zip(*np.nonzero(free)):
         x, y = grid.point(i, j)
-        if sim._door_blocks(x, y):
+        if sim._door_blocks(x, y, doors):
             free[i, j] = False
     return free
 
@@ -349,6 +350,18 @@ def _sees_free_spot(sim, target: str):
     return accept
 
 
+def _search_from_agent(sim, also_free=None):
+    """BFS over (cell, heading) from the agent's pose; its own cell (and ``also_free``)
+    count as free even if an open door now overlaps them."""
+    a = sim.agent
+    start_ij = sim.grid.index(a.x, a.y)
+    free = _free_cells(sim)
+    free[start_ij] = True
+    if also_free is not None:
+        free[also_free] = True
+    return search((*start_ij, heading(a.yaw)), free)
+
+
 def plan_to(sim, target: str, reach: float = PLANNING_REACH, accept=None) -> list[str] | None:
     """The shortest action sequence to a pose from which ``target`` is interactable.
 
@@ -357,10 +370,7 @@ def plan_to(sim, target: str, reach: float = PLANNING_REACH, accept=None) -> lis
     """
     grid = sim.grid
     a = sim.agent
-    start_ij = grid.index(a.x, a.y)
-    free = _free_cells(sim)
-    free[start_ij] = True
-    dist, parent = search((*start_ij, heading(a.yaw)), free)
+    dist, parent = _search_from_agent(sim)
     lo, hi = sim.world.aabb(target)
     center = (lo + hi) / 2
     cands = []
@@ -393,20 +403,14 @@ def plan_to(sim, target: str, reach: float = PLANNING_REACH, accept=None) -> lis
 
 def plan_to_pose(sim, pose: tuple) -> list[str] | None:
     """The shortest action sequence to an exact (x, y, yaw, horizon) pose."""
-    grid = sim.grid
-    a = sim.agent
-    start_ij = grid.index(a.x, a.y)
-    goal_ij = grid.index(pose[0], pose[1])
-    if start_ij is None or goal_ij is None:
+    goal_ij = sim.grid.index(pose[0], pose[1])
+    if goal_ij is None:
         return None
-    free = _free_cells(sim)
-    free[start_ij] = True
-    free[goal_ij] = True
-    dist, parent = search((*start_ij, heading(a.yaw)), free)
+    dist, parent = _search_from_agent(sim, also_free=goal_ij)
     goal = (*goal_ij, heading(pose[2]))
     if goal not in dist:
         return None
-    return actions_to(goal, parent) + look_actions(a.horizon, pose[3])
+    return actions_to(goal, parent) + look_actions(sim.agent.horizon, pose[3])
 
 
 def _horizon_to(x: float, y: float, center) -> float:

@@ -22,13 +22,13 @@ import pybullet as p
 
 from ecl_sim import meshes
 from ecl_sim.actions import (HORIZON_MAX, HORIZON_MIN, INTERACT_DISTANCE, LOOK_STEP, MOVE_STEP,
-                             ROTATE_STEP, ActionError, action_name)
+                             NAVIGATION, ROTATE_STEP, ActionError, action_name)
 from ecl_sim.builder import Builder, World, object_mass, settle_world
 from ecl_sim.camera import CameraPose, Renderer, camera_to_world, intrinsics
 from ecl_sim.catalog import CATALOG, KNIVES
 from ecl_sim.fit import OVERHANG, free_spots
 from ecl_sim.geometry import point_rect_distance
-from ecl_sim.navgrid import NavGrid, navgrid_of
+from ecl_sim.navgrid import AGENT_HEIGHT, AGENT_RADIUS, NavGrid, navgrid_of
 from ecl_sim.spec import ObjectSpec, Pose, SceneSpec
 from ecl_sim.states import (OPEN_THRESHOLD, RegionCache, ThingState, apply_rules, container_of,
                             contents, tint, world_regions)
@@ -153,7 +153,7 @@ class Simulator:
     def act(self, action, mask: np.ndarray | None = None,
             object_id: str | None = None) -> ActionResult:
         name = action_name(action)
-        if name in ("MoveAhead", "RotateLeft", "RotateRight", "LookUp", "LookDown"):
+        if name in NAVIGATION:
             return getattr(self, f"_{name}")()
         if name == "Stop":
             return ActionResult(name, True)
@@ -179,18 +179,23 @@ class Simulator:
         self._carry_held()
         return ActionResult("MoveAhead", True)
 
-    def _door_blocks(self, x: float, y: float) -> bool:
-        """Open doors and drawers stop the agent's body too."""
-        from ecl_sim.navgrid import AGENT_RADIUS
+    def door_rects(self) -> list[tuple[float, float, float, float]]:
+        """Floor rectangles, grown by the agent's radius, of open doors and drawers low
+        enough to stop the agent's body."""
+        rects = []
         for f in self.spec.fixtures:
             if f.joint is None or not self.is_open(f.id):
                 continue
-            b = self.world.body(f.id)
-            lo, hi = p.getAABB(b, 0, physicsClientId=self.world.client)
-            if lo[2] < 1.6 and (lo[0] - AGENT_RADIUS < x < hi[0] + AGENT_RADIUS
-                                and lo[1] - AGENT_RADIUS < y < hi[1] + AGENT_RADIUS):
-                return True
-        return False
+            lo, hi = p.getAABB(self.world.body(f.id), 0, physicsClientId=self.world.client)
+            if lo[2] < AGENT_HEIGHT:
+                r = AGENT_RADIUS
+                rects.append((lo[0] - r, lo[1] - r, hi[0] + r, hi[1] + r))
+        return rects
+
+    def _door_blocks(self, x: float, y: float, rects=None) -> bool:
+        """Do open doors and drawers stop the agent's body at (x, y)?"""
+        rects = self.door_rects() if rects is None else rects
+        return any(x0 < x < x1 and y0 < y < y1 for x0, y0, x1, y1 in rects)
 
     def _rotate(self, name: str, delta: float) -> ActionResult:
         self.agent.yaw = (self.agent.yaw + delta) % 360
