@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import zlib
+
 import numpy as np
 import pytest
 
@@ -42,6 +44,10 @@ def _check_invariants(env: HouseholdEnv) -> None:
             assert thing_id not in sim.world.bodies
             continue
         pos, _ = sim.object_pose(thing_id)
+        if s.held:  # carried in front of the camera; it may reach through a wall
+            reach = np.hypot(pos[0] - sim.agent.x, pos[1] - sim.agent.y)
+            assert reach < 0.6, f"held {thing_id} is {reach:.2f} m from the agent"
+            continue
         assert pos[2] > -0.02, f"{thing_id} fell through the floor: {pos}"
         assert x0 - 0.05 <= pos[0] <= x1 + 0.05 and y0 - 0.05 <= pos[1] <= y1 + 0.05, \
             f"{thing_id} left the room: {pos}"
@@ -51,7 +57,7 @@ def _check_invariants(env: HouseholdEnv) -> None:
 
 @pytest.mark.parametrize("scene", SCENES)
 def test_random_actions_keep_world_invariants(scene):
-    rng = np.random.default_rng(abs(hash(scene)) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(scene.encode()))  # str hash() is salted
     env = HouseholdEnv(scene=scene, width=SIZE, height=SIZE, max_steps=10**6,
                        max_failures=10**6)
     obs, _ = env.reset(seed=0)
