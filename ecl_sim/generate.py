@@ -50,13 +50,14 @@ import sys
 import tempfile
 import time
 import traceback
-from collections import Counter, deque
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from ecl_sim import dataset as ds
+from ecl_sim import pool
 
 DEFAULT_MAX_ATTEMPTS = 10
 DEFAULT_SIZE = 224
@@ -453,249 +454,25 @@ def run_job(producer, job: Job) -> dict:
                 out["recording"] = rrd  # (tmp path, final path), moved after the commit
             return out
     except Exception as e:
-        return {"status": "crashed", "error": _error_text(e), "traceback": traceback.format_exc(),
+        return {"status": "crashed", "error": pool.error_text(e), "traceback": traceback.format_exc(),
                 "rejections": rejections}
     return {"status": "unfilled", "rejections": rejections}
 
 
-def _error_text(e: BaseException) -> str:
-    """``Type: message (file.py:line in function)`` of the innermost frame."""
-    tb = traceback.extract_tb(e.__traceback__)
-    where = f" ({Path(tb[-1].filename).name}:{tb[-1].lineno} in {tb[-1].name})" if tb else ""
-    return f"{type(e).__name__}: {e}{where}"
+@dataclass
+class GenerateWorker:
+    """The pool worker of a generation run: all attempts of one episode per job."""
 
+    producer: object
 
-def _set_pdeathsig() -> None:
-    """Die with the parent (Linux): a killed generation leaves no worker writing."""
-    if not sys.platform.startswith("linux"):
-        return
-    try:
-        import ctypes
-        libc = ctypes.CDLL("libc.so.6", use_errno=True)
-        libc.prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
-    except OSError:
-        pass
-
-
-def _worker_main(conn, producer, parent_pid: int) -> None:
-    _set_pdeathsig()
-    if os.getppid() != parent_pid:
-        os._exit(0)
-    try:
-        import cv2
-        cv2.setNumThreads(1)
-    except ImportError:
-        pass
-    ready = False
-    while True:
-        try:
-            job = conn.recv()
-        except (EOFError, OSError):
-            break
-        if job is None:
-            break
-        try:
-            if not ready:
-                producer.setup()
-                ready = True
-        except Exception as e:
-            result = {"status": "crashed", "error": _error_text(e),
-                      "traceback": traceback.format_exc(), "setup": True}
-        else:
-            result = run_job(producer, job)
-        if result["status"] == "crashed":
-            try:  # start from a clean env after an unexpected exception
-                producer.close()
-            except Exception:
-                pass
-            ready = False
-        try:
-            conn.send(result)
-        except (BrokenPipeError, OSError):
-            break
-    try:
-        producer.close()
-    except Exception:
-        pass
-
-
-def _signal_name(code: int | None) -> str:
-    if code is None:
-        return "unknown"
-    if code < 0:
-        try:
-            return f"killed by {signal.Signals(-code).name}"
-        except ValueError:
-            return f"killed by signal {-code}"
-    return f"exit code {code}"
-
-
-def _run_local(jobs: list[Job], producer, workers: int, on_result) -> None:
-    import multiprocessing as mp
-    from multiprocessing.connection import wait
-
-    if workers == 0:
-        producer.setup()
-        try:
-            for job in jobs:
-                result = run_job(producer, job)
-                if result["status"] == "crashed":
-                    producer.close()
-                    producer.setup()
-                on_result(job, result)
-        finally:
-            producer.close()
-        return
-
-    ctx = mp.get_context("spawn")
-    queue = deque(jobs)
-    idle: list = []
-    busy: dict = {}  # conn -> (proc, job)
-    procs: dict = {}  # conn -> proc
-
-    def spawn():
-        parent, child = ctx.Pipe()
-        proc = ctx.Process(target=_worker_main, args=(child, producer, os.getpid()),
-                           daemon=True, name="ecl-generate-worker")
-        proc.start()
-        child.close()
-        procs[parent] = proc
-        return parent
-
-    def retire(conn):
-        proc = procs.pop(conn)
-        conn.close()
-        proc.join(timeout=5)
-        return proc
-
-    try:
-        for _ in range(min(workers, len(queue))):
-            idle.append(spawn())
-        while queue or busy:
-            while idle and queue:
-                conn = idle.pop()
-                job = queue.popleft()
-                try:
-                    conn.send(job)
-                except (BrokenPipeError, OSError):
-                    queue.appendleft(job)
-                    retire(conn)
-                    idle.append(spawn())
-                    continue
-                busy[conn] = job
-            if not busy:
-                break
-            ready = wait(list(busy) + [procs[c].sentinel for c in busy])
-            for conn in list(busy):
-                proc = procs[conn]
-                if conn in ready:
-                    try:
-                        result = conn.recv()
-                    except (EOFError, OSError):
-                        result = None
-                elif proc.sentinel in ready and not conn.poll():
-                    result = None
-                else:
-                    continue
-                job = busy.pop(conn)
-                if result is None:  # the worker died mid-episode
-                    pid = proc.pid
-                    proc = retire(conn)
-                    _remove_tmp_of(Path(job.out) / job.split, pid)
-                    on_result(job, {"status": "crashed", "rejections": [],
-                                    "error": f"worker process died ({_signal_name(proc.exitcode)})"})
-                    if queue:
-                        idle.append(spawn())
-                    continue
-                if result.get("status") == "crashed" and result.get("setup"):
-                    on_result(job, result)
-                    raise RuntimeError("a generation worker could not start its producer:\n"
-                                       + result.get("traceback", result.get("error", "")))
-                on_result(job, result)
-                if queue:
-                    idle.append(conn)
-                else:
-                    try:
-                        conn.send(None)
-                    except (BrokenPipeError, OSError):
-                        pass
-                    retire(conn)
-    finally:
-        for conn in list(procs):
-            try:
-                conn.send(None)
-            except (BrokenPipeError, OSError):
-                pass
-        for conn in list(procs):
-            proc = procs[conn]
-            proc.join(timeout=5)
-            if proc.is_alive():
-                proc.kill()
-                proc.join(timeout=5)
-            retire(conn)
-
-
-class _RayWorker:
-    def __init__(self, producer):
-        self.producer = producer
+    def setup(self) -> None:
         self.producer.setup()
 
+    def close(self) -> None:
+        self.producer.close()
+
     def run(self, job: Job) -> dict:
-        result = run_job(self.producer, job)
-        if result["status"] == "crashed":
-            self.producer.close()
-            self.producer.setup()
-        return result
-
-
-def _import_ray():
-    try:
-        import ray
-    except ImportError:
-        raise RuntimeError("executor='ray' needs Ray, an optional extra that is not installed: "
-                           "pip install 'ecl-sim[ray]' (or use executor='local')") from None
-    return ray
-
-
-def _run_ray(jobs: list[Job], producer, workers: int, on_result) -> None:
-    ray = _import_ray()
-    if not ray.is_initialized():
-        ray.init(ignore_reinit_error=True, log_to_driver=False)
-    actor_cls = ray.remote(num_cpus=1)(_RayWorker)
-    queue = deque(jobs)
-    actors = [actor_cls.remote(producer) for _ in range(max(1, min(workers, len(jobs))))]
-    inflight: dict = {}
-    try:
-        while queue or inflight:
-            while actors and queue:
-                actor = actors.pop()
-                job = queue.popleft()
-                inflight[actor.run.remote(job)] = (actor, job)
-            done, _ = ray.wait(list(inflight), num_returns=1)
-            for ref in done:
-                actor, job = inflight.pop(ref)
-                try:
-                    result = ray.get(ref)
-                    actors.append(actor)
-                except ray.exceptions.RayActorError as e:
-                    result = {"status": "crashed", "rejections": [],
-                              "error": f"ray actor died: {e}"}
-                    try:
-                        ray.kill(actor)
-                    except Exception:
-                        pass
-                    if queue:
-                        actors.append(actor_cls.remote(producer))
-                except ray.exceptions.RayTaskError as e:
-                    result = {"status": "crashed", "rejections": [], "error": str(e)}
-                    actors.append(actor)
-                on_result(job, result)
-    finally:
-        for actor in actors + [a for a, _ in inflight.values()]:
-            try:
-                ray.kill(actor)
-            except Exception:
-                pass
+        return run_job(self.producer, job)
 
 
 def _remove_tmp_of(split_dir: Path, pid: int | None) -> None:
@@ -766,7 +543,7 @@ def generate(split: str, episodes: int, out: str | Path, workers: int = 1, seed:
     if executor not in ("local", "ray"):
         raise ValueError(f"executor: expected 'local' or 'ray', got {executor!r}")
     if executor == "ray":
-        _import_ray()  # fail before touching the output
+        pool.import_ray()  # fail before touching the output
     if rgb_format not in ds.RGB_FORMATS:
         raise ValueError(f"rgb_format: expected one of {ds.RGB_FORMATS}, got {rgb_format!r}")
     if record:
@@ -867,9 +644,10 @@ def _generate_locked(split, episodes, out, split_dir, scene_ids, producer, worke
 
     try:
         if executor == "ray":
-            _run_ray(jobs, producer, max(workers, 1), on_result)
+            pool.run_ray(jobs, GenerateWorker(producer), max(workers, 1), on_result)
         else:
-            _run_local(jobs, producer, workers, on_result)
+            pool.run_local(jobs, GenerateWorker(producer), workers, on_result,
+                           on_death=lambda job, pid: _remove_tmp_of(Path(job.out) / job.split, pid))
     finally:
         if bar is not None:
             bar.close()

@@ -1,0 +1,143 @@
+"""The Embodied Concept Learner as an agent of the benchmark (``ecl_sim.agent`` protocol).
+
+Per episode: the parser turns the goal instruction into a subtask program; per step,
+odometry updates the pose (episode-start frame), perception gives depth, σ and
+grounded proposals, the map constructor fuses them, and the program executor picks
+the next action. The variants differ only in their parts:
+
+* ``ecl`` -- self-supervised depth + learned concepts (``access="sensors"``);
+* ``ecl-depth`` -- depth trained with depth labels, concepts still self-supervised;
+* ``ecl-oracle`` -- ground-truth depth and segmentation (``access="oracle"``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ecl_agent import navigation
+from ecl_agent.executor import Executor, Unreachable
+from ecl_agent.perception import CLASSES
+from ecl_agent.pose import PoseTracker
+from ecl_agent.search_prior import frontier_goal
+from ecl_agent.semantic_map import MapConfig, SemanticMap
+from ecl_sim.agent import EpisodeStart
+from ecl_sim.camera import camera_to_world, intrinsics
+
+
+HELD_RANGE = 0.65  # metres: while holding, nearer pixels are the held object
+
+
+class ECLAgent:
+    def __init__(self, parser, perception, access: str = "sensors", prior=None,
+                 fusion: str = "bayes", name: str = "ecl", seed: int = 0):
+        self.parser = parser
+        self.perception = perception
+        self.access = access
+        self.prior = prior
+        self.fusion = fusion
+        self.name = name
+        self.seed = seed
+        self._episode = 0
+
+    # --- protocol ----------------------------------------------------------------------
+    def reset(self, start: EpisodeStart) -> None:
+        self.tracker = PoseTracker(horizon_deg=start.horizon)
+        self.map = SemanticMap(len(CLASSES), MapConfig(fusion=self.fusion), class_names=CLASSES)
+        self.K = intrinsics(start.width, start.height, start.fov_deg)
+        self.percept = None
+        self.last_success = True
+        self.nav_goal = None
+        self._events: list[dict] = []
+        self._steps = 0
+        self._last_action = None
+        self.holding = False
+        parsed = self.parser.parse(start.instruction)
+        self.program = parsed["program"]
+        self.event("parsed", task_type=parsed.get("task_type"),
+                   confidence=round(float(parsed.get("confidence", 0.0)), 4),
+                   program=parsed.get("program_text"))
+        self._episode += 1
+        self._gen = Executor(self, self.program, seed=self.seed + self._episode).run()
+
+    def act(self, observation: dict) -> dict:
+        self.last_success = bool(observation["last_action_success"])
+        if self.last_success and self._last_action in ("PickupObject", "PutObject"):
+            self.holding = self._last_action == "PickupObject"
+        self.tracker.update(observation["odometry"])
+        self.percept = self.perception.perceive(observation)
+        p = self.percept
+        if self.holding:  # the carried object fills the view close up: not part of the room
+            p.hide_near(HELD_RANGE)
+        self.map.update(self.tracker.camera_pose(), p.depth_for_map(), p.segments(), p.probs,
+                        p.sigma)
+        try:
+            action = next(self._gen)
+        except StopIteration:
+            action = {"action": "Stop"}
+        self._last_action = action["action"]
+        self._steps += 1
+        return action
+
+    def events(self) -> list[dict]:
+        return list(self._events)
+
+    # --- the executor's world ------------------------------------------------------------
+    @property
+    def pose(self) -> tuple[float, float, float, float]:
+        return self.tracker.pose
+
+    def event(self, name: str, **fields) -> None:
+        self._events.append({"step": self._steps, "event": name, **fields})
+
+    def plan_step(self, goal_mask: np.ndarray) -> str | None:
+        """The next lattice move toward ``goal_mask`` by fast marching on the current map
+        (re-planned every step); None once arrived; raises Unreachable."""
+        plan = navigation.plan(self.map.obstacle(), self.map.explored(), self.pose[:2],
+                               goal_mask, self.map.grid)
+        if plan is None:
+            raise Unreachable("no path to the goal cells")
+        return navigation.next_action(self.pose, plan)
+
+    def set_nav_goal(self, xy) -> None:
+        self.nav_goal = None if xy is None else (float(xy[0]), float(xy[1]))
+
+    def search_goal(self, cls: str, rng: np.random.Generator):
+        """Where to look for ``cls``: the search prior over unexplored reachable cells,
+        else the nearest frontier."""
+        explored = self.map.explored()
+        if self.prior is not None:
+            goal = self.prior.sample(cls, self.map.grid, explored, self.map.obstacle(), rng)
+            if goal is not None:
+                return goal
+        return frontier_goal(self.pose, self.map.grid, explored, self.map.obstacle())
+
+    def mask_point(self, mask: np.ndarray):
+        """World (episode-frame) xyz of a mask's median-depth pixel."""
+        d = self.percept.depth
+        ys, xs = np.nonzero(mask & np.isfinite(d) & (d > 0))
+        if not len(ys):
+            return None
+        k = np.argsort(d[ys, xs])[len(ys) // 2]
+        u, v, z = xs[k] + 0.5, ys[k] + 0.5, d[ys[k], xs[k]]
+        cam = np.array([(u - self.K[0, 2]) / self.K[0, 0] * z,
+                        (v - self.K[1, 2]) / self.K[1, 1] * z, z, 1.0])
+        return (camera_to_world(self.tracker.camera_pose()) @ cam)[:3]
+
+    # --- recordings -----------------------------------------------------------------------
+    def debug_layers(self) -> dict:
+        """Layers in the episode-start frame (the harness places them in the world)."""
+        if self.percept is None:
+            return {}
+        p = self.percept
+        seg = p.segments()
+        concept = np.zeros(seg.shape, np.int32)
+        if len(p.masks):
+            best = p.probs.argmax(1)
+            concept[seg >= 0] = best[seg[seg >= 0]] + 1
+        g = self.map.grid
+        return {"depth": p.depth, "depth_sigma": p.sigma, "concept_mask": concept,
+                "bev_semantic": (self.map.semantic() + 1).astype(np.int32).T,
+                "bev_obstacle": self.map.obstacle().T, "bev_explored": self.map.explored().T,
+                "bev_frame": (g.x0 + g.resolution / 2, g.y0 + g.resolution / 2, g.resolution),
+                "nav_goal": self.nav_goal}
+

@@ -1,0 +1,152 @@
+"""What the agent makes of one frame: depth with uncertainty, and grounded proposals.
+
+:class:`Percept` is the plain-data result the map constructor and the executor use.
+Two sources produce it:
+
+* :class:`LearnedPerception` -- the trained modules: self-supervised (or supervised)
+  depth with σ, class-agnostic proposals, and the concept learner's class probabilities
+  (ECL and ECL w. depth);
+* :class:`OraclePerception` -- ground-truth depth and instance masks with their classes,
+  for the ECL-Oracle ablation (the harness only gives these to ``access="oracle"``).
+
+Class probabilities are columns in :data:`CLASSES` order (ecl_sim's catalog order).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ecl_sim.camera import intrinsics
+from ecl_sim.catalog import CATALOG
+
+CLASSES: tuple[str, ...] = tuple(CATALOG)
+CLASS_INDEX = {c: i for i, c in enumerate(CLASSES)}
+ORACLE_SIGMA = 0.02  # metres: ground-truth depth is nearly exact
+
+
+@dataclass
+class Percept:
+    depth: np.ndarray  # float32 [H, W] metres
+    sigma: np.ndarray  # float32 [H, W] metres
+    masks: np.ndarray  # bool [N, H, W]
+    probs: np.ndarray  # float32 [N, C], rows sum to 1
+
+    def segments(self) -> np.ndarray:
+        """int [H, W]: the proposal each pixel belongs to (-1 = none; smaller masks win
+        where proposals overlap, so an apple on a counter stays an apple)."""
+        h, w = self.depth.shape
+        seg = np.full((h, w), -1, dtype=np.int64)
+        if len(self.masks):
+            for k in np.argsort(-self.masks.reshape(len(self.masks), -1).sum(1)):
+                seg[self.masks[k]] = k
+        return seg
+
+    def hide_near(self, max_range: float) -> None:
+        """Forget what lies within ``max_range`` m of the camera (the held object): its
+        pixels leave the map and the proposals mostly inside it are dropped."""
+        near = self.ranges() < max_range
+        self.hidden = near
+        if len(self.masks):
+            area = self.masks.reshape(len(self.masks), -1).sum(1)
+            inside = (self.masks & near).reshape(len(self.masks), -1).sum(1)
+            keep = inside < 0.5 * np.maximum(area, 1)
+            self.masks, self.probs = self.masks[keep], self.probs[keep]
+
+    def depth_for_map(self) -> np.ndarray:
+        """Depth with hidden pixels set to 0 (no reading)."""
+        hidden = getattr(self, "hidden", None)
+        return self.depth if hidden is None else np.where(hidden, 0.0, self.depth)
+
+    def ranges(self) -> np.ndarray:
+        """float32 [H, W]: Euclidean distance (m) from the camera to each pixel's point."""
+        if getattr(self, "_ranges", None) is None:
+            h, w = self.depth.shape
+            K = intrinsics(w, h)
+            u = (np.arange(w) + 0.5 - K[0, 2]) / K[0, 0]
+            v = (np.arange(h) + 0.5 - K[1, 2]) / K[1, 1]
+            scale = np.sqrt(1.0 + u[None, :] ** 2 + v[:, None] ** 2)
+            self._ranges = (self.depth * scale).astype(np.float32)
+        return self._ranges
+
+    def distance(self, k: int) -> float:
+        """Distance (m) to the near side of proposal k: the 10th percentile of its pixels'
+        ranges (the simulator's reach is measured to the target's nearest point)."""
+        r = self.ranges()[self.masks[k]]
+        r = r[np.isfinite(r) & (r > 0)]
+        return float(np.percentile(r, 10)) if r.size else float("inf")
+
+    def candidates(self, cls: str, max_distance: float = float("inf"),
+                   min_ratio: float = 0.6) -> list[tuple[int, float, float]]:
+        """Proposals grounded as ``cls``: ``(index, probability, distance m)``, most likely
+        first. A proposal qualifies when ``cls`` holds at least ``min_ratio`` of its
+        best class's probability and its median depth is within ``max_distance``."""
+        if not len(self.masks):
+            return []
+        c = CLASS_INDEX[cls]
+        best = self.probs.max(axis=1)
+        out = []
+        for k in np.flatnonzero(self.probs[:, c] >= min_ratio * best):
+            dist = self.distance(int(k))
+            if dist <= max_distance:
+                out.append((int(k), float(self.probs[k, c]), dist))
+        return sorted(out, key=lambda t: (-t[1], t[2]))
+
+
+def _resample_probs(probs: np.ndarray, classes: list[str]) -> np.ndarray:
+    """Re-order a model's class columns into :data:`CLASSES` order (missing = 0)."""
+    out = np.zeros((probs.shape[0], len(CLASSES)), dtype=np.float32)
+    for j, c in enumerate(classes):
+        if c in CLASS_INDEX:
+            out[:, CLASS_INDEX[c]] = probs[:, j]
+    s = out.sum(axis=1, keepdims=True)
+    return out / np.maximum(s, 1e-9)
+
+
+class LearnedPerception:
+    """Depth + proposals + concepts from trained models (the ECL agent's perception)."""
+
+    def __init__(self, depth_model, proposal_model, concept_model, min_score: float = 0.0):
+        self.depth_model = depth_model
+        self.proposal_model = proposal_model
+        self.concept_model = concept_model
+        self.min_score = min_score
+
+    def perceive(self, observation: dict) -> Percept:
+        rgb = observation["rgb"]
+        depth, sigma = self.depth_model.predict(rgb)
+        props = self.proposal_model.propose(rgb)
+        keep = np.asarray(props.scores) >= self.min_score
+        masks = np.asarray(props.masks)[keep]
+        feats = np.asarray(props.features)[keep]
+        if len(masks):
+            probs = self.concept_model.probabilities(feats)
+            probs = _resample_probs(np.asarray(probs), list(self.concept_model.classes))
+        else:
+            probs = np.zeros((0, len(CLASSES)), np.float32)
+        return Percept(depth.astype(np.float32), sigma.astype(np.float32), masks.astype(bool),
+                       probs.astype(np.float32))
+
+
+class OraclePerception:
+    """Ground-truth depth and segmentation (needs ``access="oracle"`` observations)."""
+
+    def __init__(self, min_pixels: int = 4):
+        self.min_pixels = min_pixels
+
+    def perceive(self, observation: dict) -> Percept:
+        if "instance" not in observation:
+            raise ValueError("OraclePerception needs oracle observations (depth, instance, "
+                             "instance_classes); the agent must declare access='oracle'")
+        inst, classes = observation["instance"], observation["instance_classes"]
+        ids, counts = np.unique(inst, return_counts=True)
+        keep = [int(i) for i, n in zip(ids, counts)
+                if i != 0 and n >= self.min_pixels and classes.get(int(i)) in CLASS_INDEX]
+        masks = np.stack([inst == i for i in keep]) if keep else \
+            np.zeros((0,) + inst.shape, bool)
+        probs = np.zeros((len(keep), len(CLASSES)), np.float32)
+        for k, i in enumerate(keep):
+            probs[k, CLASS_INDEX[classes[i]]] = 1.0
+        depth = np.asarray(observation["depth"], np.float32)
+        return Percept(depth, np.full_like(depth, ORACLE_SIGMA), masks, probs)

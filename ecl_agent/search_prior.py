@@ -1,0 +1,126 @@
+"""The semantic search policy's prior (ECL paper, Sec. 3.4), and frontier exploration.
+
+The prior is the averaged semantic map of the demonstrations: each demonstration is
+mapped by the agent's own perception in its episode-start frame (the frame every
+episode's map lives in), and the per-class BEV probability maps are averaged over
+demonstrations. No training: where a class tends to be, relative to where and how the
+agent starts (e.g. a fridge is rarely behind the start pose in the layouts seen).
+Stored coarse (``cell`` metres) as one ``[C, X, Y]`` array in ``search_prior.npz``.
+
+When a target is not mapped yet, :meth:`SearchPrior.sample` draws a goal from the prior
+restricted to unexplored, not-obstacle cells; :func:`frontier_goal` is the fallback:
+the nearest explored floor cell next to unexplored space.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+from scipy import ndimage
+
+from ecl_agent.perception import CLASS_INDEX, CLASSES
+
+PRIOR_FILE = "search_prior.npz"
+PRIOR_CELL = 0.25
+PRIOR_EXTENT = 8.0
+
+
+class SearchPrior:
+    def __init__(self, maps: np.ndarray, cell: float = PRIOR_CELL,
+                 extent: float = PRIOR_EXTENT, count: int = 0):
+        self.maps = np.asarray(maps, np.float32)  # [C, X, Y], x0 = y0 = -extent
+        self.cell, self.extent, self.count = float(cell), float(extent), int(count)
+
+    @classmethod
+    def empty(cls) -> "SearchPrior":
+        n = int(round(2 * PRIOR_EXTENT / PRIOR_CELL))
+        return cls(np.zeros((len(CLASSES), n, n), np.float32))
+
+    def add(self, class_maps: np.ndarray, grid) -> None:
+        """Accumulate one demonstration's fine class maps [C, X, Y] on ``grid``."""
+        self.maps = (self.maps * self.count + self._coarse(class_maps, grid)) / (self.count + 1)
+        self.count += 1
+
+    def _coarse(self, class_maps: np.ndarray, grid) -> np.ndarray:
+        n = self.maps.shape[1]
+        xs, ys = grid.cell_to_world(*np.indices(grid.shape))
+        ci = np.floor((xs + self.extent) / self.cell).astype(np.int64)
+        cj = np.floor((ys + self.extent) / self.cell).astype(np.int64)
+        ok = (ci >= 0) & (ci < n) & (cj >= 0) & (cj < n)
+        flat = (ci * n + cj)[ok]
+        out = np.zeros((len(class_maps), n * n), np.float32)
+        for c in range(len(class_maps)):
+            np.maximum.at(out[c], flat, class_maps[c][ok])
+        return out.reshape(len(class_maps), n, n)
+
+    def sample(self, cls: str, grid, explored: np.ndarray, obstacle: np.ndarray,
+               rng: np.random.Generator):
+        """A goal (x, y) where ``cls`` tends to be and the agent has not looked; None when
+        the prior has nothing for it there."""
+        if self.count == 0 or cls not in CLASS_INDEX:
+            return None
+        prior = self.maps[CLASS_INDEX[cls]]
+        n = prior.shape[0]
+        xs, ys = grid.cell_to_world(*np.indices(grid.shape))
+        ci = np.clip(np.floor((xs + self.extent) / self.cell).astype(np.int64), 0, n - 1)
+        cj = np.clip(np.floor((ys + self.extent) / self.cell).astype(np.int64), 0, n - 1)
+        weight = prior[ci, cj] * (~explored) * (~obstacle)
+        total = float(weight.sum())
+        if total <= 1e-6:
+            return None
+        k = rng.choice(weight.size, p=(weight / total).reshape(-1))
+        i, j = np.unravel_index(k, weight.shape)
+        return tuple(float(v) for v in grid.cell_to_world(i, j))
+
+    def save(self, run_dir: Path) -> Path:
+        path = Path(run_dir) / PRIOR_FILE
+        path.parent.mkdir(parents=True, exist_ok=True)
+        np.savez_compressed(path, maps=self.maps, meta=json.dumps(
+            {"cell": self.cell, "extent": self.extent, "count": self.count,
+             "classes": list(CLASSES)}))
+        return path
+
+    @classmethod
+    def load(cls, run_dir: Path) -> "SearchPrior":
+        path = Path(run_dir) / PRIOR_FILE
+        try:
+            with np.load(path) as z:
+                meta = json.loads(str(z["meta"]))
+                maps = z["maps"]
+        except (OSError, KeyError, ValueError) as e:
+            raise ValueError(f"{path}: not a search prior ({e})") from None
+        if meta.get("classes") != list(CLASSES) or maps.shape[0] != len(CLASSES):
+            raise ValueError(f"{path}: built for another class list")
+        return cls(maps, meta["cell"], meta["extent"], meta["count"])
+
+
+def frontier_goal(pose, grid, explored: np.ndarray, obstacle: np.ndarray,
+                  min_distance: float = 0.75):
+    """The nearest explored free cell bordering unexplored space, at least
+    ``min_distance`` m from the agent (None when the map has no frontier)."""
+    free = explored & ~obstacle
+    unknown = ~explored
+    frontier = free & ndimage.binary_dilation(unknown, structure=np.ones((3, 3), bool))
+    frontier = ndimage.binary_opening(frontier, structure=np.ones((2, 2), bool)) | frontier & \
+        ndimage.binary_erosion(frontier, structure=np.ones((1, 3), bool))
+    if not frontier.any():
+        return None
+    xs, ys = grid.cell_to_world(*np.indices(grid.shape))
+    d = np.hypot(xs - pose[0], ys - pose[1])
+    d = np.where(frontier & (d >= min_distance), d, np.inf)
+    k = int(np.argmin(d))
+    if not np.isfinite(d.reshape(-1)[k]):
+        return None
+    i, j = np.unravel_index(k, d.shape)
+    return tuple(float(v) for v in grid.cell_to_world(i, j))
+
+
+def build_prior(map_sequences, grid) -> SearchPrior:
+    """Average the final class maps of demonstrations (an iterable of [C, X, Y] arrays
+    on ``grid``)."""
+    prior = SearchPrior.empty()
+    for class_maps in map_sequences:
+        prior.add(class_maps, grid)
+    return prior

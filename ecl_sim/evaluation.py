@@ -1,0 +1,356 @@
+"""The evaluation harness: any agent, any split, ALFRED's limits, one record per episode.
+
+An evaluation *episode* is fixed by (split, index): its scene is the split's
+``index % n``-th scene and its task is sampled from a seed derived from both, retried
+until the scripted expert solves it, so every agent meets the same tasks and the
+expert's action count L* (for the path-length-weighted metrics) is known. The
+instruction comes from the split's grammar (unseen splits use unseen phrasings).
+
+:func:`run_episode` drives an agent (see :mod:`ecl_sim.agent`) through one episode and
+returns a plain record (the metric fields of :mod:`ecl_sim.metrics` plus the action
+log, the agent's own events and the error mode). :func:`evaluate` runs a sweep in
+crash-isolated worker processes (:mod:`ecl_sim.pool`), one JSON file per episode,
+atomically written; a rerun skips what is done. Agents reach the worker processes as
+a picklable *factory* (a top-level function, or a ``functools.partial`` of one), so
+this module never imports an agent package.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ecl_sim import error_modes, metrics, pool
+from ecl_sim.actions import INTERACTION, ActionError, action_name
+from ecl_sim.agent import EpisodeStart, agent_view, check_agent
+
+MAX_TASK_ATTEMPTS = 10
+EVAL_SIZE = 160
+
+
+class EpisodeUnavailable(RuntimeError):
+    """No task of this episode's scene could be solved by the expert."""
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One benchmark episode: everything an evaluation needs to replay it exactly."""
+
+    split: str
+    index: int
+    scene_id: str
+    seed: int
+    task: dict
+    instruction: str
+    step_instructions: tuple[str, ...]
+    expert_steps: int
+    goal_total: int
+
+
+def episode_seed(split: str, index: int, attempt: int) -> int:
+    h = hashlib.sha256(f"ecl-sim-eval/{split}/{int(index)}/{int(attempt)}".encode())
+    return int.from_bytes(h.digest()[:4], "big") & 0x7FFFFFFF
+
+
+def make_episode(env, split: str, index: int) -> Episode:
+    """Sample episode ``index`` of ``split`` and solve it with the expert in ``env``."""
+    from ecl_sim.expert import ExpertFailure, run_expert
+    from ecl_sim.language import describe
+    from ecl_sim.programs import build_program
+    from ecl_sim.splits import list_scenes, load_scene
+    from ecl_sim.tasks import knife_class, sample_task
+
+    scenes = list_scenes(split)
+    scene_id = scenes[index % len(scenes)]
+    spec = load_scene(scene_id)
+    reasons = []
+    for attempt in range(MAX_TASK_ATTEMPTS):
+        seed = episode_seed(split, index, attempt)
+        task = sample_task(spec, np.random.default_rng(seed))
+        if task is None:
+            break
+        env.reset(seed=seed, options={"spec": spec, "task": task})
+        try:
+            result = run_expert(env, task)
+        except ExpertFailure as e:
+            reasons.append(e.reason)
+            continue
+        if not result["success"]:
+            reasons.append("goal not met")
+            continue
+        program = build_program(task, knife=knife_class(spec) or "Knife")
+        language = describe(task, program, np.random.default_rng([seed, 2]), split=split)
+        return Episode(split, index, scene_id, seed, task, language["task_desc"],
+                       tuple(language["high_descs"]), int(result["steps"]),
+                       int(result["goal_total"]))
+    raise EpisodeUnavailable(f"{split} episode {index} ({scene_id}): no solvable task "
+                             f"({', '.join(reasons) or 'no feasible task'})")
+
+
+def _step_entry(action: dict, info: dict) -> dict:
+    priv = info["privileged"]
+    target = priv.get("target")
+    entry = {"action": info["action"], "success": bool(info["success"]),
+             "error": info["error"]}
+    if target is not None:
+        entry["target_class"] = priv["state"]["objects"].get(target, {}).get("cls")
+    if action.get("intent") is not None:
+        entry["intent"] = str(action["intent"])
+    return entry
+
+
+def _checked_action(action, shape) -> dict:
+    if isinstance(action, str):
+        action = {"action": action}
+    if not isinstance(action, dict):
+        raise ActionError(f"an agent must return an action dict, got {type(action).__name__}")
+    name = action_name(action.get("action"))
+    out = {"action": name}
+    if name in INTERACTION:
+        mask = action.get("mask")
+        if mask is None or np.shape(mask) != tuple(shape):
+            raise ActionError(f"{name} needs a boolean mask of shape {tuple(shape)}, "
+                              f"got {None if mask is None else np.shape(mask)}")
+        out["mask"] = np.asarray(mask, dtype=bool)
+    for key in ("intent",):
+        if key in action:
+            out[key] = action[key]
+    return out
+
+
+def run_episode(env, agent, episode: Episode, recorder=None,
+                on_step: Callable | None = None) -> dict:
+    """Drive ``agent`` through ``episode`` in ``env``; return the episode record."""
+    from ecl_sim.tasks import strict_success
+
+    access = check_agent(agent)
+    obs, info = env.reset(seed=episode.seed, options={"scene": episode.scene_id,
+                                                      "task": episode.task})
+    shape = obs["rgb"].shape[:2]
+    spec = env.sim.spec
+    priv = {"simulator": env.sim, "task": dict(episode.task)} if access == "privileged" else None
+    agent.reset(EpisodeStart(episode.instruction, list(episode.step_instructions),
+                             width=shape[1], height=shape[0], horizon=spec.agent_start.horizon,
+                             privileged=priv))
+    if recorder is not None:
+        recorder.log_step(0, obs, info, agent_layers=_layers(agent, spec.agent_start))
+    log: list[dict] = []
+    t0 = time.perf_counter()
+    end = "max_steps"
+    while True:
+        action = _checked_action(agent.act(agent_view(access, obs, info)), shape)
+        obs, _, terminated, truncated, info = env.step(action)
+        log.append(_step_entry(action, info))
+        if recorder is not None:
+            recorder.log_step(len(log), obs, info, action=action["action"],
+                              agent_layers=_layers(agent, spec.agent_start))
+        if on_step is not None:
+            on_step(action, obs, info)
+        if terminated:
+            end = "stop"
+            break
+        if truncated:
+            end = "max_failures" if info["failures"] >= env.max_failures else "max_steps"
+            break
+    met, total = info["privileged"]["goal_conditions"]
+    success = total > 0 and met == total
+    record = {
+        "split": episode.split, "episode": episode.index, "scene_id": episode.scene_id,
+        "seed": episode.seed, "task": dict(episode.task), "task_type": episode.task["task_type"],
+        "instruction": episode.instruction, "goal_met": int(met), "goal_total": int(total),
+        "success": bool(success),
+        "strict_success": bool(success and strict_success(episode.task, env.start_state,
+                                                          info["privileged"]["state"])),
+        "agent_steps": len(log), "expert_steps": episode.expert_steps,
+        "failures": int(info["failures"]), "end_reason": end,
+        "seconds": round(time.perf_counter() - t0, 3),
+        "actions": log,
+        "agent_events": list(agent.events()) if hasattr(agent, "events") else [],
+    }
+    record["error_mode"] = error_modes.classify(record)
+    return record
+
+
+def _layers(agent, start) -> dict | None:
+    """The agent's recording layers, moved from its episode-start frame into the scene's
+    world frame with the privileged start pose (for the viewer only)."""
+    fn = getattr(agent, "debug_layers", None)
+    layers = fn() if callable(fn) else None
+    return start_frame_to_world(layers, start) if layers else layers
+
+
+def start_frame_to_world(layers: dict, start) -> dict:
+    """Agents map in their episode-start frame (x ahead, y left at the start); rotate and
+    shift a layer dict's ``nav_goal`` and BEV maps (rows = y, columns = x) into the world.
+    ``start`` has ``x``, ``y``, ``yaw`` (a multiple of 90 degrees)."""
+    out = dict(layers)
+    yaw = math.radians(start.yaw)
+    c, s = math.cos(yaw), math.sin(yaw)
+
+    def to_world(x, y):
+        return start.x + c * x - s * y, start.y + s * x + c * y
+
+    if out.get("nav_goal") is not None:
+        out["nav_goal"] = to_world(*out["nav_goal"])
+    if out.get("bev_frame") is not None and out.get("bev_obstacle") is not None:
+        k = int(round(start.yaw / 90.0)) % 4
+        h, w = np.asarray(out["bev_obstacle"]).shape
+        x0, y0, cell = out["bev_frame"]
+        for key in ("bev_semantic", "bev_obstacle", "bev_explored"):
+            if out.get(key) is not None:  # rows grow with y: rot90(-k) turns by +k * 90
+                out[key] = np.ascontiguousarray(np.rot90(out[key], -k))
+        corners = [to_world(x0 + a * cell, y0 + b * cell) for a in (0, w - 1) for b in (0, h - 1)]
+        out["bev_frame"] = (min(p[0] for p in corners), min(p[1] for p in corners), cell)
+    return out
+
+
+# --------------------------------------------------------------------------------------
+# Sweeps
+# --------------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class EvalJob:
+    split: str
+    index: int
+    out: str  # the agent's directory: episodes go to out/<split>/<index>.json
+    record: bool = False
+
+
+@dataclass
+class EvalWorker:
+    """Pool worker: one env and one agent per process, one episode per job."""
+
+    agent_factory: Callable
+    width: int = EVAL_SIZE
+    height: int = EVAL_SIZE
+
+    def setup(self) -> None:
+        from ecl_sim.env import HouseholdEnv
+        try:
+            import torch
+            torch.set_num_threads(1)
+        except ImportError:
+            pass
+        self.env = HouseholdEnv(width=self.width, height=self.height)
+        self.agent = self.agent_factory()
+        check_agent(self.agent)
+
+    def close(self) -> None:
+        env = getattr(self, "env", None)
+        if env is not None:
+            env.close()
+            self.env = None
+
+    def run(self, job: EvalJob) -> dict:
+        try:
+            episode = make_episode(self.env, job.split, job.index)
+        except EpisodeUnavailable as e:
+            return {"status": "unavailable", "error": str(e)}
+        recorder = None
+        try:
+            if job.record:
+                from ecl_sim.recording import EpisodeRecorder
+                path = Path(job.out) / "recordings" / f"{job.split}_{job.index:04d}.rrd"
+                recorder = EpisodeRecorder(path, episode.instruction, self.width, self.height)
+            record = run_episode(self.env, self.agent, episode, recorder)
+        except Exception as e:
+            import traceback
+            return {"status": "crashed", "error": pool.error_text(e),
+                    "traceback": traceback.format_exc()}
+        finally:
+            if recorder is not None:
+                recorder.close()
+        return {"status": "done", "record": record}
+
+
+def episode_path(agent_dir: Path, split: str, index: int) -> Path:
+    return Path(agent_dir) / split / f"{index:04d}.json"
+
+
+def write_record(path: Path, record: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp.write_text(json.dumps(record, sort_keys=True) + "\n")
+    os.replace(tmp, path)
+
+
+def load_records(agent_dir: Path, split: str) -> list[dict]:
+    """Every episode record of ``split`` under ``agent_dir``, in episode order; a
+    corrupt file raises ValueError naming it."""
+    out = []
+    for path in sorted((Path(agent_dir) / split).glob("[0-9]*.json")):
+        try:
+            out.append(json.loads(path.read_text()))
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{path}: not a valid episode record ({e})") from None
+    return out
+
+
+def summarize_records(records: list[dict]) -> dict:
+    """SR / GC / PLWSR / PLWGC (fractions), per task type and error modes."""
+    if not records:
+        return {"episodes": 0, "SR": None, "GC": None, "PLWSR": None, "PLWGC": None,
+                "strict_SR": None, "by_task_type": {}, "error_modes": error_modes.count_modes([])}
+    out = metrics.summarize(records)
+    out["by_task_type"] = metrics.by_task_type(records)
+    out["error_modes"] = error_modes.count_modes(records)
+    steps = sum(r["agent_steps"] for r in records)
+    out["seconds_per_step"] = round(sum(r.get("seconds", 0.0) for r in records) / max(steps, 1), 4)
+    return out
+
+
+def evaluate(agent_factory: Callable, split: str, episodes: int, agent_dir: str | Path,
+             workers: int = 1, executor: str = "local", record: bool = False,
+             progress: bool = True, width: int = EVAL_SIZE, height: int = EVAL_SIZE) -> dict:
+    """Evaluate on episodes 0..N-1 of ``split``; resumes; returns the summary."""
+    agent_dir = Path(agent_dir)
+    todo = [i for i in range(episodes) if not episode_path(agent_dir, split, i).exists()]
+    jobs = [EvalJob(split, i, str(agent_dir), record) for i in todo]
+    crashes: list[dict] = []
+    unavailable: list[str] = []
+    bar = None
+    if progress and jobs:
+        from tqdm import tqdm
+        bar = tqdm(total=len(jobs), unit="ep", desc=f"evaluate {split}", dynamic_ncols=True)
+    done = {"success": 0, "n": 0}
+
+    def on_result(job: EvalJob, result: dict) -> None:
+        if result["status"] == "done":
+            write_record(episode_path(agent_dir, split, job.index), result["record"])
+            done["n"] += 1
+            done["success"] += int(result["record"]["success"])
+        elif result["status"] == "unavailable":
+            unavailable.append(result["error"])
+        else:
+            crashes.append({"episode": job.index, "error": result.get("error", "?")})
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(SR=f"{done['success'] / max(done['n'], 1):.2f}", crashed=len(crashes))
+
+    worker = EvalWorker(agent_factory, width, height)
+    try:
+        if executor == "ray":
+            pool.run_ray(jobs, worker, max(workers, 1), on_result)
+        else:
+            pool.run_local(jobs, worker, workers, on_result)
+    finally:
+        if bar is not None:
+            bar.close()
+    records = [r for r in load_records(agent_dir, split) if r["episode"] < episodes]
+    summary = summarize_records(records)
+    summary.update(split=split, crashed=len(crashes), crashes=crashes,
+                   unavailable=len(unavailable), complete=len(records) == episodes)
+    write_record(agent_dir / f"summary_{split}.json", summary)
+    return summary
+
+
+def episode_dict(episode: Episode) -> dict:
+    return asdict(episode)

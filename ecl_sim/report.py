@@ -1,0 +1,138 @@
+"""Results laid out as the ECL paper lays them out: Table 1, per task type, error modes.
+
+``results`` is plain data, ``{agent: {split: summary}}`` with the summaries of
+:func:`ecl_sim.evaluation.summarize_records`. Seen splits (valid_seen, test_seen) and
+unseen splits (valid_unseen, test_unseen) sit side by side as the paper's columns.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+from ecl_sim.error_modes import ERROR_MODES
+from ecl_sim.tasks import TASK_TYPES
+
+COLUMNS = ("SR", "GC", "PLWSR", "PLWGC")
+PAIRS = (("valid_seen", "valid_unseen"), ("test_seen", "test_unseen"))
+
+
+def _pct(v) -> str:
+    return "–" if v is None else f"{100 * v:.2f}"
+
+
+def merge_results(path: Path, agent: str, split: str, summary: dict) -> dict:
+    """Add one summary to the results file at ``path`` (atomic rewrite); return it all."""
+    path = Path(path)
+    results = {}
+    if path.exists():
+        try:
+            results = json.loads(path.read_text())
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{path}: not valid JSON ({e}); move it away to start afresh") from None
+    slim = {k: v for k, v in summary.items() if k not in ("crashes",)}
+    results.setdefault(agent, {})[split] = slim
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp.write_text(json.dumps(results, indent=1, sort_keys=True) + "\n")
+    os.replace(tmp, path)
+    return results
+
+
+def table1(results: dict) -> str:
+    """Markdown: one row per agent, seen and unseen SR/GC/PLWSR/PLWGC (percent)."""
+    lines = []
+    for seen, unseen in PAIRS:
+        if not any(seen in r or unseen in r for r in results.values()):
+            continue
+        kind = seen.split("_")[0]
+        lines += [f"**{kind}** | Seen SR | GC | PLWSR | PLWGC | Unseen SR | GC | PLWSR | PLWGC"
+                  " | n seen / unseen",
+                  "|".join(["---"] * 10)]
+        for agent, by_split in results.items():
+            s, u = by_split.get(seen, {}), by_split.get(unseen, {})
+            cells = [_pct(s.get(c)) for c in COLUMNS] + [_pct(u.get(c)) for c in COLUMNS]
+            lines.append(" | ".join([agent] + cells + [f"{s.get('episodes', 0)} / "
+                                                        f"{u.get('episodes', 0)}"]))
+        lines.append("")
+    return "\n".join(lines)
+
+
+def task_type_table(results: dict, split: str) -> str:
+    """Markdown: SR per task type (rows) and agent (columns) on ``split``."""
+    agents = [a for a in results if split in results[a]]
+    if not agents:
+        return ""
+    lines = [" | ".join([f"{split} SR (n)"] + agents), "|".join(["---"] * (len(agents) + 1))]
+    for t in TASK_TYPES:
+        row = []
+        for a in agents:
+            m = results[a][split].get("by_task_type", {}).get(t)
+            row.append("–" if m is None else f"{_pct(m['SR'])} ({m['episodes']})")
+        lines.append(" | ".join([t] + row))
+    return "\n".join(lines) + "\n"
+
+
+def error_table(results: dict, split: str) -> str:
+    """Markdown: failed episodes by error mode (share of failures) per agent."""
+    agents = [a for a in results if split in results[a]]
+    if not agents:
+        return ""
+    lines = [" | ".join([f"{split} errors"] + agents), "|".join(["---"] * (len(agents) + 1))]
+    for mode in ERROR_MODES:
+        row = []
+        for a in agents:
+            counts = results[a][split].get("error_modes", {})
+            total = sum(counts.values())
+            n = counts.get(mode, 0)
+            row.append(f"{n} ({100 * n / total:.0f}%)" if total else "0")
+        lines.append(" | ".join([mode] + row))
+    return "\n".join(lines) + "\n"
+
+
+def markdown(results: dict) -> str:
+    parts = ["# Results", "", table1(results)]
+    splits = sorted({s for r in results.values() for s in r})
+    for s in splits:
+        parts += [f"## {s}: per task type", "", task_type_table(results, s),
+                  f"## {s}: error modes", "", error_table(results, s)]
+    return "\n".join(parts)
+
+
+def plot(results: dict, out_dir: Path) -> list[Path]:
+    """Bar charts: SR per task type and error modes, one PNG per split."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for split in sorted({s for r in results.values() for s in r}):
+        agents = [a for a in results if split in results[a]]
+        fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(13, 4.2))
+        width = 0.8 / max(len(agents), 1)
+        x = np.arange(len(TASK_TYPES))
+        for k, a in enumerate(agents):
+            by = results[a][split].get("by_task_type", {})
+            ax1.bar(x + k * width, [100 * by[t]["SR"] if t in by else 0 for t in TASK_TYPES],
+                    width, label=a)
+            modes = results[a][split].get("error_modes", {})
+            ax2.bar(np.arange(len(ERROR_MODES)) + k * width,
+                    [modes.get(m, 0) for m in ERROR_MODES], width, label=a)
+        ax1.set_xticks(x + width * (len(agents) - 1) / 2,
+                       [t.replace("_", "\n", 2) for t in TASK_TYPES], fontsize=6)
+        ax1.set_ylabel("SR (%)")
+        ax1.set_title(f"{split}: success by task type")
+        ax2.set_xticks(np.arange(len(ERROR_MODES)) + width * (len(agents) - 1) / 2, ERROR_MODES)
+        ax2.set_ylabel("failed episodes")
+        ax2.set_title(f"{split}: error modes")
+        ax1.legend(fontsize=7)
+        fig.tight_layout()
+        path = out_dir / f"{split}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
