@@ -101,15 +101,16 @@ class ECLAgent:
     def set_nav_goal(self, xy) -> None:
         self.nav_goal = None if xy is None else (float(xy[0]), float(xy[1]))
 
-    def search_goal(self, cls: str, rng: np.random.Generator):
-        """Where to look for ``cls``: the search prior over unexplored reachable cells,
-        else the nearest frontier."""
+    def search_goal(self, cls: str, rng: np.random.Generator, visited=()):
+        """Where to look for ``cls``: the search prior over unexplored cells, else the
+        nearest frontier away from the goals already ``visited``."""
         explored = self.map.explored()
         if self.prior is not None:
             goal = self.prior.sample(cls, self.map.grid, explored, self.map.obstacle(), rng)
-            if goal is not None:
+            if goal is not None and all(np.hypot(goal[0] - v[0], goal[1] - v[1]) > 0.75
+                                        for v in visited):
                 return goal
-        return frontier_goal(self.pose, self.map.grid, explored, self.map.obstacle())
+        return frontier_goal(self.pose, self.map.grid, explored, self.map.obstacle(), visited)
 
     def mask_point(self, mask: np.ndarray):
         """World (episode-frame) xyz of a mask's median-depth pixel."""

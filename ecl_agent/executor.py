@@ -37,7 +37,7 @@ REACH = INTERACT_DISTANCE - 0.06  # metres: candidates beyond this are not tried
 APPROACH = (0.4, 1.0)  # metres: ring of goal cells around a target instance
 CLOSE_APPROACH = (0.2, 0.6)
 MAX_NAV_STEPS = 120  # per navigation leg
-MAX_SEARCH_LEGS = 6  # exploration legs per GotoLocation before giving up
+MAX_SEARCH_LEGS = 12  # exploration legs per GotoLocation before giving up
 MIN_INSTANCE_PROB = 0.45
 
 
@@ -64,7 +64,7 @@ class World(Protocol):
     def plan_step(self, goal_mask: np.ndarray) -> str | None: ...  # action, None = arrived
     # raises Unreachable when no path exists
 
-    def search_goal(self, cls: str, rng: np.random.Generator) -> np.ndarray | None: ...
+    def search_goal(self, cls: str, rng: np.random.Generator, visited=()) -> tuple | None: ...
 
     def mask_point(self, mask: np.ndarray) -> np.ndarray | None: ...  # world xyz of a mask
 
@@ -135,6 +135,7 @@ class Executor:
         self.subgoal = 0
         self.placed_on: list[tuple] = []  # bboxes of receptacles the goal object went to
         self.receptacle_xy: dict[str, tuple] = {}  # class -> where it was used last
+        self.visited: list[tuple] = []  # exploration goals already reached or tried
 
     # --- driving -----------------------------------------------------------------------
     def run(self) -> Iterator[dict]:
@@ -225,9 +226,10 @@ class Executor:
                 if arrived:
                     close = True  # there, but not in reach: come closer next time
                 continue
-            goal = w.search_goal(cls, self.rng)
+            goal = w.search_goal(cls, self.rng, self.visited)
             if goal is None:
                 break
+            self.visited.append(goal)
             w.set_nav_goal(goal)
             yield from self.navigate(self._goal_disc(goal),
                                      stop_when=lambda: self.find(cls, avoid_placed) is not None)

@@ -97,19 +97,26 @@ class SearchPrior:
 
 
 def frontier_goal(pose, grid, explored: np.ndarray, obstacle: np.ndarray,
-                  min_distance: float = 0.75):
-    """The nearest explored free cell bordering unexplored space, at least
-    ``min_distance`` m from the agent (None when the map has no frontier)."""
+                  visited=(), min_distance: float = 0.75, min_unknown: float = 0.5):
+    """The nearest explored free cell bordering a sizeable unexplored region (at least
+    ``min_unknown`` m², so holes between observations do not count), at least
+    ``min_distance`` m from the agent and from every goal in ``visited``; None when the
+    map has no such frontier."""
     free = explored & ~obstacle
     unknown = ~explored
-    frontier = free & ndimage.binary_dilation(unknown, structure=np.ones((3, 3), bool))
-    frontier = ndimage.binary_opening(frontier, structure=np.ones((2, 2), bool)) | frontier & \
-        ndimage.binary_erosion(frontier, structure=np.ones((1, 3), bool))
+    labels, n = ndimage.label(unknown)
+    if n == 0:
+        return None
+    sizes = np.bincount(labels.reshape(-1)) * grid.resolution ** 2
+    big = (sizes >= min_unknown)[labels] & unknown
+    frontier = free & ndimage.binary_dilation(big, structure=np.ones((3, 3), bool))
     if not frontier.any():
         return None
     xs, ys = grid.cell_to_world(*np.indices(grid.shape))
-    d = np.hypot(xs - pose[0], ys - pose[1])
-    d = np.where(frontier & (d >= min_distance), d, np.inf)
+    ok = frontier & (np.hypot(xs - pose[0], ys - pose[1]) >= min_distance)
+    for gx, gy in visited:
+        ok &= np.hypot(xs - gx, ys - gy) >= min_distance
+    d = np.where(ok, np.hypot(xs - pose[0], ys - pose[1]), np.inf)
     k = int(np.argmin(d))
     if not np.isfinite(d.reshape(-1)[k]):
         return None
@@ -123,4 +130,46 @@ def build_prior(map_sequences, grid) -> SearchPrior:
     prior = SearchPrior.empty()
     for class_maps in map_sequences:
         prior.add(class_maps, grid)
+    return prior
+
+
+def prior_from_demonstrations(data_root, perception, split: str = "train",
+                              max_trajectories: int = 40, stride: int = 3,
+                              progress: bool = True) -> SearchPrior:
+    """Map ``max_trajectories`` demonstrations with ``perception`` (every ``stride``-th
+    frame; the pose follows every frame's odometry) and average their class maps."""
+    from ecl_agent.pose import PoseTracker
+    from ecl_agent.semantic_map import MapConfig, SemanticMap
+    from ecl_sim import dataset as ds
+    from ecl_sim.torch_dataset import Frames
+
+    frames = Frames(data_root, split, masks=False)
+    n = min(max_trajectories, frames.trajectories)
+    picks = np.linspace(0, frames.trajectories - 1, n).round().astype(int) if n else []
+    prior = SearchPrior.empty()
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=len(picks), unit="traj", desc="search prior")
+    for t in picks:
+        meta = frames.index.meta[t]
+        table = ds.load_trajectory(frames.index.dirs[t], verify=False).get("instance_table", {})
+        classes = {int(k): v[1] for k, v in table.items()}
+        start = ds.load_trajectory(frames.index.dirs[t], verify=False)["scene"]["agent_start"]
+        tracker = PoseTracker(horizon_deg=float(start["horizon"]))
+        smap = SemanticMap(len(CLASSES), MapConfig(), class_names=CLASSES)
+        for i in range(meta["frames"]):
+            tracker.update(meta["odometry"][i])
+            if i % stride:
+                continue
+            f = frames.frame(t, i)
+            obs = {"rgb": f["rgb"].numpy(), "depth": f["depth"].numpy(),
+                   "instance": f["instance"].numpy(), "instance_classes": classes}
+            p = perception.perceive(obs)
+            smap.update(tracker.camera_pose(), p.depth, p.segments(), p.probs, p.sigma)
+        prior.add(np.stack([smap.class_prob(c) for c in range(len(CLASSES))]), smap.grid)
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
     return prior

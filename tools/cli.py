@@ -114,6 +114,19 @@ def cmd_view(args) -> None:
         raise CommandError(str(e)) from None
 
 
+def _print_summary(summary, show: bool = True, brief: bool = False) -> None:
+    """Print a command's result dict: JSON, or (``brief``) one ``key: value`` line per
+    scalar entry."""
+    if not isinstance(summary, dict):
+        return
+    if brief:
+        for k, v in summary.items():
+            if not isinstance(v, (dict, list)):
+                print(f"{k:24s} {v}")
+    elif show:
+        print(json.dumps(summary, indent=1, sort_keys=True, default=str))
+
+
 # --- demo -------------------------------------------------------------------------------
 
 def cmd_demo(args) -> None:
@@ -195,6 +208,30 @@ def build_parser() -> argparse.ArgumentParser:
     v = sub.add_parser("view", help="watch an episode in the Rerun viewer")
     add_view_arguments(v)
     v.set_defaults(func=cmd_view)
+
+    from tools import evaluate as evaluate_cmd
+    from tools import evaluate_perception, parse_cmd
+    from tools import train as train_cmd
+    t = sub.add_parser("train", help="train the ECL modules (depth, proposals, concepts, "
+                       "parser, prior, all)")
+    train_cmd.add_arguments(t)
+    t.set_defaults(func=lambda a: _print_summary(a.train(a), a.module != "parser"))
+    pp = sub.add_parser("parse", help="instructions -> task type, arguments and program")
+    parse_cmd.add_parse_arguments(pp)
+    pp.set_defaults(func=parse_cmd.run_parse)
+    ep = sub.add_parser("evaluate-perception", help="grounding accuracy and depth metrics")
+    evaluate_perception.add_arguments(ep)
+    ep.set_defaults(func=lambda a: _print_summary(evaluate_perception.run(a), a.json,
+                                                  brief=not a.json))
+    ev = sub.add_parser("evaluate", help="closed-loop evaluation of an agent on splits")
+    evaluate_cmd.add_arguments(ev)
+    ev.set_defaults(func=evaluate_cmd.run)
+    b = bench.add_parser("parser", help="parser latency, single and batched")
+    parse_cmd.add_bench_arguments(b)
+    b.set_defaults(func=parse_cmd.run_bench)
+    b = bench.add_parser("parser-accuracy", help="parser exact match: generated and human")
+    parse_cmd.add_eval_arguments(b)
+    b.set_defaults(func=parse_cmd.run_eval)
 
     d = sub.add_parser("demo", help="the main job on built-in defaults")
     d.add_argument("--out", default="runs/demo")

@@ -1,0 +1,58 @@
+"""The agents the benchmark can evaluate, by name, built from a models directory.
+
+A models directory holds one sub-directory per trained module, as ``ecl train all``
+writes it: ``parser/``, ``depth/`` (self-supervised), ``depth_supervised/``,
+``proposals/``, ``concepts/`` and ``prior/`` (the semantic search prior).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+AGENTS: tuple[str, ...] = ("ecl", "ecl-depth", "ecl-oracle", "expert")
+DEPTH_DIR = {"ecl": "depth", "ecl-depth": "depth_supervised"}
+
+
+def _need(models: Path, sub: str) -> Path:
+    path = Path(models) / sub
+    if not path.is_dir():
+        raise FileNotFoundError(f"{path}: missing; train it with `ecl train {sub.split('_')[0]}"
+                                f" --out {path}` or `ecl train all --out {models}`")
+    return path
+
+
+def load_prior(models: Path):
+    from ecl_agent.search_prior import PRIOR_FILE, SearchPrior
+    path = Path(models) / "prior"
+    return SearchPrior.load(path) if (path / PRIOR_FILE).exists() else None
+
+
+def load_perception(name: str, models: Path):
+    """The perception of agent ``name``: learned modules, or the oracle's ground truth."""
+    from ecl_agent.perception import LearnedPerception, OraclePerception
+    if name == "ecl-oracle":
+        return OraclePerception()
+    from ecl_agent.concepts import ConceptModel
+    from ecl_agent.depth import DepthModel
+    from ecl_agent.proposals import ProposalModel
+    return LearnedPerception(DepthModel.load(_need(models, DEPTH_DIR[name])),
+                             ProposalModel.load(_need(models, "proposals")),
+                             ConceptModel.load(_need(models, "concepts")))
+
+
+def make_agent(name: str, models: str | Path | None = None, fusion: str = "bayes"):
+    """A fresh agent ``name`` (one of :data:`AGENTS`)."""
+    if name not in AGENTS:
+        raise ValueError(f"unknown agent {name!r}; expected one of {', '.join(AGENTS)}")
+    if name == "expert":
+        from ecl_sim.expert_agent import ExpertAgent
+        return ExpertAgent()
+    if models is None:
+        raise ValueError(f"agent {name!r} needs --models DIR (trained modules)")
+    from ecl_agent.agent import ECLAgent
+    from ecl_agent.parser import ParserModel
+    models = Path(models)
+    parser = ParserModel.load(_need(models, "parser"))
+    access = "oracle" if name == "ecl-oracle" else "sensors"
+    return ECLAgent(parser, load_perception(name, models), access=access,
+                    prior=load_prior(models), fusion=fusion, name=name)

@@ -1,0 +1,81 @@
+"""The program executor and the ECL agent, closed loop with oracle perception."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ecl_agent.agent import ECLAgent
+from ecl_agent.executor import (approach_radii, horizon_toward, ring_mask, tilt_actions,
+                                turn_actions, yaw_toward)
+from ecl_agent.perception import CLASS_INDEX, OraclePerception, Percept
+from ecl_sim.env import HouseholdEnv
+from ecl_sim.evaluation import make_episode, run_episode
+from ecl_sim.programs import build_program, program_to_text
+
+
+class ProgramOf:
+    """A parser double that returns the true task's program (isolates the executor)."""
+
+    def __init__(self):
+        self.task = None
+
+    def parse(self, text):
+        p = build_program(self.task)
+        return {"program": p, "program_text": program_to_text(p),
+                "task_type": self.task["task_type"], "confidence": 1.0}
+
+
+def test_turn_and_tilt_geometry():
+    assert turn_actions(0, 90) == ["RotateLeft"] and turn_actions(0, 270) == ["RotateRight"]
+    assert turn_actions(90, 270) in (["RotateLeft"] * 2, ["RotateRight"] * 2)
+    assert tilt_actions(30, 60) == ["LookDown"] * 2 and tilt_actions(30, 0) == ["LookUp"] * 2
+    assert yaw_toward((0, 0, 0, 30), (0.1, 2.0)) == 90.0
+    assert horizon_toward((0, 0, 0, 30), (1.0, 0, 0.5)) == 45.0  # atan(1.0 / 1.0)
+    lo, hi = approach_radii(0.1, close=False)  # a thing on the floor: stand close
+    assert hi < 0.6 and lo < hi
+    assert approach_radii(0.9, close=False)[1] == pytest.approx(1.0)
+
+
+def test_ring_mask_keeps_off_obstacles():
+    obstacle = np.zeros((40, 40), bool)
+    obstacle[:, 25:] = True
+    ring = ring_mask(np.array([[20, 20]]), (40, 40), 0.05, (0.4, 0.6), obstacle)
+    ii, jj = np.nonzero(ring)
+    d = np.hypot(ii - 20, jj - 20) * 0.05
+    assert ring.any() and d.min() >= 0.4 - 1e-9 and d.max() <= 0.6 + 1e-9
+    assert not (ring & obstacle).any()
+
+
+def test_percept_candidates_rank_by_probability_and_reach():
+    depth = np.full((8, 8), 3.0, np.float32)
+    depth[:4] = 0.8
+    masks = np.zeros((2, 8, 8), bool)
+    masks[0, :4] = True  # near
+    masks[1, 4:] = True  # far
+    probs = np.zeros((2, len(CLASS_INDEX)), np.float32)
+    probs[:, CLASS_INDEX["Apple"]] = [0.7, 0.9]
+    probs[:, CLASS_INDEX["Tomato"]] = [0.3, 0.1]
+    p = Percept(depth, np.full_like(depth, 0.1), masks, probs)
+    assert [c[0] for c in p.candidates("Apple")] == [1, 0]
+    assert [c[0] for c in p.candidates("Apple", max_distance=1.4)] == [0]
+    assert p.candidates("Tomato") == []  # never the best class
+    assert (p.segments()[:4] == 0).all() and (p.segments()[4:] == 1).all()
+    p.hide_near(1.0)
+    assert len(p.masks) == 1 and (p.depth_for_map()[:4] == 0).all()
+
+
+@pytest.mark.parametrize("index", [1, 3])
+def test_oracle_agent_completes_an_episode(index):
+    env = HouseholdEnv(width=160, height=160)
+    try:
+        parser = ProgramOf()
+        agent = ECLAgent(parser, OraclePerception(), access="oracle", name="ecl-oracle")
+        ep = make_episode(env, "valid_unseen", index)
+        parser.task = ep.task
+        rec = run_episode(env, agent, ep)
+    finally:
+        env.close()
+    assert rec["success"], (rec["agent_events"], [a["action"] for a in rec["actions"]])
+    assert rec["agent_events"][0]["event"] == "parsed"
+    assert all(a.get("intent") in (None, a.get("target_class")) for a in rec["actions"])

@@ -1,0 +1,102 @@
+"""``ecl train depth|proposals|concepts|parser|prior|all``: train the ECL modules.
+
+Each module trains into its own run directory, resumably (rerunning continues from the
+last checkpoint). ``all`` trains every module of a models directory in dependency
+order on small defaults (the ``make demo`` budget): parser, depth (self-supervised),
+depth_supervised, proposals, concepts, prior.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+# Steps of `ecl train all`: small enough for `make demo` (about 30 minutes, all included).
+DEMO_STEPS = {"parser": 300, "depth": 400, "depth_supervised": 300, "proposals": 800,
+              "concepts": 1500}
+
+
+def add_arguments(train) -> None:
+    from tools import parse_cmd, train_depth, train_perception
+    sub = train.add_subparsers(dest="module", required=True)
+    p = sub.add_parser("depth", help="monocular depth with uncertainty (self-supervised; "
+                       "--supervised for the depth-label variant)")
+    train_depth.add_arguments(p)
+    p.set_defaults(train=train_depth.run)
+    p = sub.add_parser("proposals", help="class-agnostic proposals (instance masks only)")
+    train_perception.add_proposals_arguments(p)
+    p.set_defaults(train=train_perception.run_proposals)
+    p = sub.add_parser("concepts", help="the concept learner (words <-> proposals)")
+    train_perception.add_concepts_arguments(p)
+    p.set_defaults(train=train_perception.run_concepts)
+    p = sub.add_parser("parser", help="instruction -> task type and arguments")
+    parse_cmd.add_train_arguments(p)
+    p.set_defaults(train=parse_cmd.run_train)
+    p = sub.add_parser("prior", help="the semantic search prior (averaged demo maps)")
+    p.add_argument("--data", required=True)
+    p.add_argument("--models", required=True, help="models directory with depth, proposals, "
+                   "concepts (the prior is written to MODELS/prior)")
+    p.add_argument("--trajectories", type=int, default=40)
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(train=run_prior)
+    p = sub.add_parser("all", help="every module into OUT/<module> (small defaults)")
+    p.add_argument("--data", required=True, help="dataset root with a train split")
+    p.add_argument("--out", required=True, help="models directory")
+    p.add_argument("--scale", type=float, default=1.0, help="multiply every module's steps")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(train=run_all)
+
+
+def run_prior(args) -> dict:
+    import torch
+    from ecl_agent.registry import load_perception
+    from ecl_agent.search_prior import prior_from_demonstrations
+    torch.set_num_threads(1)
+    perception = load_perception("ecl", Path(args.models))
+    prior = prior_from_demonstrations(args.data, perception, max_trajectories=args.trajectories,
+                                      progress=not args.no_progress)
+    path = prior.save(Path(args.models) / "prior")
+    return {"prior": str(path), "trajectories": prior.count}
+
+
+def _ns(**kw) -> argparse.Namespace:
+    return argparse.Namespace(**kw)
+
+
+def run_all(args) -> dict:
+    """Train every module with the defaults of each command, scaled by ``--scale``."""
+    from tools import parse_cmd, train_depth, train_perception
+    out, data = Path(args.out), Path(args.data)
+    quiet = args.no_progress
+    steps = {k: max(1, int(v * args.scale)) for k, v in DEMO_STEPS.items()}
+    summary: dict = {}
+    plan = [
+        ("parser", parse_cmd.run_train, parse_cmd.add_train_arguments,
+         ["--out", str(out / "parser"), "--steps", str(steps["parser"])]),
+        ("depth", train_depth.run, train_depth.add_arguments,
+         ["--data", str(data), "--out", str(out / "depth"), "--steps", str(steps["depth"])]),
+        ("depth_supervised", train_depth.run, train_depth.add_arguments,
+         ["--data", str(data), "--out", str(out / "depth_supervised"), "--supervised",
+          "--steps", str(steps["depth_supervised"])]),
+        ("proposals", train_perception.run_proposals, train_perception.add_proposals_arguments,
+         ["--data", str(data), "--out", str(out / "proposals"),
+          "--steps", str(steps["proposals"])]),
+        ("concepts", train_perception.run_concepts, train_perception.add_concepts_arguments,
+         ["--data", str(data), "--out", str(out / "concepts"),
+          "--proposals-dir", str(out / "proposals"), "--steps", str(steps["concepts"])]),
+    ]
+    for k, (name, run, add, argv) in enumerate(plan, 1):
+        print(f"== train {k}/{len(plan) + 1}: {name}", flush=True)
+        p = argparse.ArgumentParser(prog=f"ecl train {name}")
+        add(p)
+        t0 = time.time()
+        summary[name] = run(p.parse_args(argv + (["--no-progress"] if quiet else [])))
+        summary[name + "_seconds"] = round(time.time() - t0, 1)
+    print(f"== train {len(plan) + 1}/{len(plan) + 1}: prior", flush=True)
+    summary["prior"] = run_prior(_ns(data=str(data), models=str(out), trajectories=30,
+                                     no_progress=quiet))
+    (out / "train_all.json").write_text(json.dumps(summary, indent=1, sort_keys=True,
+                                                   default=str) + "\n")
+    return summary
