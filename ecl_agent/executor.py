@@ -73,6 +73,13 @@ class World(Protocol):
     def set_nav_goal(self, xy) -> None: ...
 
 
+def _in_box(xyz, box, margin: float) -> bool:
+    """Whether the point lies in the (xmin, ymin, zmin, xmax, ymax, zmax) box, grown by
+    ``margin`` metres in x and y."""
+    return (box[0] - margin <= xyz[0] <= box[3] + margin
+            and box[1] - margin <= xyz[1] <= box[4] + margin)
+
+
 def _act(name: str, mask=None, intent: str | None = None) -> dict:
     a = {"action": name}
     if mask is not None:
@@ -155,8 +162,7 @@ class Executor:
 
     # --- finding things ----------------------------------------------------------------
     def _excluded(self, xyz) -> bool:
-        return any(b[0] - 0.05 <= xyz[0] <= b[3] + 0.05 and b[1] - 0.05 <= xyz[1] <= b[4] + 0.05
-                   for b in self.placed_on)
+        return any(_in_box(xyz, b, 0.05) for b in self.placed_on)
 
     def find(self, cls: str, avoid_placed: bool = False) -> dict | None:
         """The mapped instance of ``cls`` to go to: near where this class was used before,
@@ -199,8 +205,16 @@ class Executor:
         for a in tilt_actions(pose[3], horizon_toward(pose, xyz)):
             yield _act(a)
 
-    def visible(self, cls: str, avoid_placed: bool = False) -> list[tuple[int, float, float]]:
+    def visible(self, cls: str, avoid_placed: bool = False,
+                inside: tuple | None = None) -> list[tuple[int, float, float]]:
+        """Candidates for ``cls`` in the current frame, within reach; with ``inside`` (a
+        bbox), those whose points lie in it come first."""
         cands = self.world.percept.candidates(cls, max_distance=REACH)
+        if inside is not None:
+            def within(c):
+                xyz = self.world.mask_point(self.world.percept.masks[c[0]])
+                return xyz is not None and _in_box(xyz, inside, 0.1)
+            cands = [c for c in cands if within(c)]
         if avoid_placed and self.placed_on:
             keep = []
             for c in cands:
@@ -242,7 +256,7 @@ class Executor:
         xs, ys = g.cell_to_world(*np.indices(g.shape))
         return (np.hypot(xs - xy[0], ys - xy[1]) <= radius) & ~self.world.map.obstacle()
 
-    def sweep(self, cls: str, avoid_placed: bool = False) -> Iterator[dict]:
+    def sweep(self, cls: str, avoid_placed: bool = False, inside=None) -> Iterator[dict]:
         """Tilt through the horizon range until ``cls`` is visible; returns success."""
         h = self.world.pose[3]
         for goal in (h + 15, h + 30, h - 15, h - 30):
@@ -250,19 +264,26 @@ class Executor:
                 continue
             for a in tilt_actions(self.world.pose[3], goal):
                 yield _act(a)
-            if self.visible(cls, avoid_placed):
+            if self.visible(cls, avoid_placed, inside):
                 return True
         return False
 
-    def interact(self, action: str, cls: str, avoid_placed: bool = False) -> Iterator[dict]:
-        """Act on a visible ``cls``; re-approach when none is; raises SubgoalFailed."""
+    def interact(self, action: str, cls: str, avoid_placed: bool = False,
+                 inside: tuple | None = None, container: str | None = None) -> Iterator[dict]:
+        """Act on a visible ``cls`` (only one ``inside`` a bbox, when given, e.g. the object
+        just put into a sink); re-approach (the ``container``) when none is visible;
+        raises SubgoalFailed."""
         tried: set = set()
         for attempt in range(4):
-            cands = [c for c in self.visible(cls, avoid_placed) if c[0] not in tried]
+            cands = [c for c in self.visible(cls, avoid_placed, inside) if c[0] not in tried]
             if not cands:
-                found = yield from self.sweep(cls, avoid_placed)
+                found = yield from self.sweep(cls, avoid_placed, inside)
                 if not found:
-                    found = yield from self.goto(cls, avoid_placed, close=attempt > 0)
+                    yield from self.goto(container or cls, avoid_placed, close=attempt > 0)
+                    found = bool(self.visible(cls, avoid_placed, inside))
+                if not found and inside is not None:  # not seen in there: take any
+                    inside = None
+                    found = bool(self.visible(cls, avoid_placed))
                 if not found:
                     raise SubgoalFailed("target_not_found", cls)
                 tried.clear()
@@ -313,6 +334,7 @@ class Executor:
         yield from self.interact("SliceObject", sg["target"])
 
     def _appliance(self, appliance: str, obj: str, toggle: bool) -> Iterator[dict]:
+        box = self._box_of(appliance)
         yield from self.interact("OpenObject", appliance)
         yield from self.interact("PutObject", appliance)
         yield from self.interact("CloseObject", appliance)
@@ -320,7 +342,7 @@ class Executor:
             yield from self.interact("ToggleObjectOn", appliance)
             yield from self.interact("ToggleObjectOff", appliance)
         yield from self.interact("OpenObject", appliance)
-        yield from self.interact("PickupObject", obj)
+        yield from self.interact("PickupObject", obj, inside=box, container=appliance)
         yield from self.interact("CloseObject", appliance)
 
     def _sg_HeatObject(self, sg) -> Iterator[dict]:
@@ -329,12 +351,21 @@ class Executor:
     def _sg_CoolObject(self, sg) -> Iterator[dict]:
         yield from self._appliance("Fridge", sg["target"], toggle=False)
 
+    def _box_of(self, cls: str) -> tuple | None:
+        """The bbox of the mapped instance of ``cls`` nearest the agent (where it acts)."""
+        inst = self.find(cls)
+        return None if inst is None else inst["bbox"]
+
     def _sg_CleanObject(self, sg) -> Iterator[dict]:
+        basin = self._box_of("SinkBasin")
         yield from self.interact("PutObject", "SinkBasin")
+        if basin is not None:  # the faucet of this basin: the nearest one
+            self.receptacle_xy["Faucet"] = ((basin[0] + basin[3]) / 2, (basin[1] + basin[4]) / 2)
         found = yield from self.goto("Faucet")
         if not found:
             raise SubgoalFailed("target_not_found", "Faucet")
         yield from self.interact("ToggleObjectOn", "Faucet")
         yield from self.interact("ToggleObjectOff", "Faucet")
         found = yield from self.goto("SinkBasin")
-        yield from self.interact("PickupObject", sg["target"])
+        yield from self.interact("PickupObject", sg["target"], inside=basin,
+                                 container="SinkBasin")

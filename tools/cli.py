@@ -130,22 +130,47 @@ def _print_summary(summary, show: bool = True, brief: bool = False) -> None:
 # --- demo -------------------------------------------------------------------------------
 
 def cmd_demo(args) -> None:
-    """Scenes to look at, then a few expert demonstrations with their recordings."""
+    """The closed loop on small defaults: demonstrations -> trained ECL -> evaluation."""
+    import time
+    from argparse import Namespace
+
+    from ecl_sim import report
     from ecl_sim.generate import generate
-    from ecl_sim.render import render_scene
-    from ecl_sim.splits import load_scene
+    from tools import evaluate as evaluate_cmd
+    from tools import train as train_cmd
     out = Path(args.out)
-    print("== 1/2 scenes: overview and egocentric images", flush=True)
-    for scene_id in ("kitchen_0000_p0", "bathroom_0001_p0", "kitchen_1000_p0", "bathroom_2000_p0"):
-        paths = render_scene(load_scene(scene_id), out / "scenes")
-        print(f"  {scene_id}: {paths[0]} (+{len(paths) - 1} egocentric views)")
-    print("== 2/2 expert demonstrations (valid_unseen) with Rerun recordings", flush=True)
-    summary = generate("valid_unseen", args.episodes, out / "demos", workers=args.workers,
-                       record=True, width=224, height=224)
-    print(f"  accepted {summary['accepted']} of {summary['episodes']} episodes, "
-          f"rejected {summary['rejected']} {summary['rejected_by_reason']}")
-    print(f"  demonstrations: {out / 'demos' / 'valid_unseen'}")
-    print(f"  recordings:     {out / 'demos' / 'recordings'}  (watch: ecl view FILE.rrd)")
+    data, models = out / "data", out / "models"
+    t0 = time.time()
+
+    def stage(k: int, text: str) -> None:
+        print(f"== {k}/4 {text}  [{(time.time() - t0) / 60:.1f} min]", flush=True)
+
+    stage(1, f"expert demonstrations: {args.episodes} train trajectories at {args.size}px")
+    gen = generate("train", args.episodes, data, workers=args.workers,
+                   width=args.size, height=args.size, progress=True)
+    print(f"  accepted {gen['accepted']} ({gen['already_done']} already there), "
+          f"rejected {gen['rejected']} {gen['rejected_by_reason']}", flush=True)
+    stage(2, "train every module (parser, depth x2, proposals, concepts, search prior)")
+    train_cmd.run_all(Namespace(data=str(data), out=str(models), scale=args.scale,
+                                no_progress=False))
+    stage(3, f"evaluate ECL on valid_seen and valid_unseen ({args.eval_episodes} each)")
+    ev = Namespace(agent="ecl", split=["valid_seen", "valid_unseen"],
+                   episodes=args.eval_episodes, workers=args.workers, out=str(out),
+                   models=str(models), fusion="bayes", name=None, record=False,
+                   executor="local", size=args.size, json=False, no_progress=False)
+    evaluate_cmd.run(ev)
+    stage(4, "one Rerun recording of an ECL episode")
+    rec = Namespace(**{**vars(ev), "split": ["valid_unseen"], "episodes": 1, "record": True,
+                       "workers": 0, "out": str(out / "recordings_run")})
+    evaluate_cmd.run(rec)
+    rrds = sorted((out / "recordings_run" / "ecl" / "recordings").glob("*.rrd"))
+    (out / "recordings").mkdir(parents=True, exist_ok=True)
+    for f in rrds:
+        f.replace(out / "recordings" / f.name)
+    results = json.loads((out / "results.json").read_text())
+    print(report.table1(results))
+    print(f"done in {(time.time() - t0) / 60:.1f} min: results {out / 'results.json'}, "
+          f"models {models}, recordings {out / 'recordings'} (watch: ecl view FILE.rrd)")
 
 
 # --- parser -----------------------------------------------------------------------------
@@ -235,7 +260,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     d = sub.add_parser("demo", help="the main job on built-in defaults")
     d.add_argument("--out", default="runs/demo")
-    d.add_argument("--episodes", type=int, default=4)
+    d.add_argument("--episodes", type=int, default=60, help="train demonstrations")
+    d.add_argument("--eval-episodes", type=int, default=10, help="per split")
+    d.add_argument("--size", type=int, default=160, help="camera width = height")
+    d.add_argument("--scale", type=float, default=1.0, help="scale every training budget")
     d.add_argument("--workers", type=int, default=2)
     d.set_defaults(func=cmd_demo)
     return ap

@@ -1,0 +1,481 @@
+"""Monocular depth with uncertainty (ECL Sec. 3.3): training, inference, evaluation.
+
+Self-supervised (default): the network of :mod:`ecl_agent.depth_net` predicts the target
+frame's disparity and log sigma; each source frame (a MoveAhead neighbour, known metric
+odometry ``T_source_target``) is warped into the target with that depth
+(:mod:`ecl_agent.warping`); the loss (:mod:`ecl_agent.photometric`) at every scale is
+the uncertainty-weighted minimum reprojection error ``r * exp(-s) + s`` over
+auto-masked pixels plus edge-aware smoothness, each scale's outputs upsampled to the
+working resolution first. Because the poses are metric, so is the depth: no median
+scaling anywhere.
+
+Supervised (``supervised=True``, "ECL w. depth"): the dataset's depth supervises
+``|log d - log d_gt|`` under the same Laplace NLL ``e * exp(-s) + s``.
+
+What ``sigma`` is (:meth:`DepthModel.predict`): a per-pixel depth uncertainty in
+metres. Supervised, ``s`` is the Laplace scale of the log-depth error, so sigma =
+``depth * exp(s)`` (first-order: d(depth) = depth * d(log depth)). Self-supervised, ``s``
+is the scale of the photometric residual; it is mapped to metres the same way,
+``sigma = depth * exp(s)`` (a residual of exp(s) in intensity units treated as a
+relative depth error), which keeps both its ranking within an image and the growth of
+metric error with distance.
+
+The network works at ``DepthConfig.height x width`` (128 x 128 by default);
+:class:`DepthModel` resizes any input to it and resizes depth and sigma back.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+import torch.nn.functional as F
+from scipy.stats import spearmanr
+
+from ecl_agent import checkpoint
+from ecl_agent.depth_net import DepthNet, NetConfig, disp_to_depth
+from ecl_agent.photometric import (edge_aware_smoothness, min_reprojection,
+                                   reprojection_errors, uncertainty_nll)
+from ecl_agent.warping import inverse_warp, scale_intrinsics
+
+CHECKPOINT = "depth"  # the run directory holds depth.pt
+MAX_EVAL_DEPTH = 10.0  # metres; pixels beyond are left out of the metrics
+
+
+@dataclass(frozen=True)
+class DepthConfig:
+    height: int = 128
+    """Network working height (pixels, multiple of 32)."""
+    width: int = 128
+    """Network working width (pixels, multiple of 32)."""
+    net: NetConfig = field(default_factory=NetConfig)
+    """Architecture and depth range."""
+    supervised: bool = False
+    """Train on ground-truth depth instead of photometric reprojection."""
+    steps: int = 400
+    """Optimiser steps."""
+    batch_size: int = 6
+    lr: float = 1e-3
+    """Adam learning rate; cosine-decayed to 5 % over the run."""
+    num_sources: int = 2
+    """Source frames per target (FramePairs: 2 = [t-1, t+1], 1 = each neighbour)."""
+    nll_beta: float = 1.0
+    """beta-NLL weight of the uncertainty loss (0 = plain NLL; see photometric.uncertainty_nll)."""
+    ssim_weight: float = 0.85
+    smooth_weight: float = 1e-3
+    """Weight of edge-aware smoothness (divided by 2^scale)."""
+    flip: bool = True
+    """Random horizontal flips (image, pose and depth mirrored consistently)."""
+    checkpoint_every: int = 100
+    seed: int = 0
+
+    def __post_init__(self):
+        if self.height % 32 or self.width % 32 or self.height <= 0 or self.width <= 0:
+            raise ValueError(f"height, width: expected positive multiples of 32, got "
+                             f"{self.height}x{self.width}")
+        for name in ("steps", "batch_size", "checkpoint_every"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name}: expected >= 1, got {getattr(self, name)}")
+
+    def to_dict(self) -> dict:
+        d = dataclasses.asdict(self)
+        d["net"] = {k: list(v) if isinstance(v, tuple) else v for k, v in d["net"].items()}
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "DepthConfig":
+        d = dict(d)
+        net = {k: tuple(v) if isinstance(v, list) else v for k, v in d.pop("net").items()}
+        return cls(net=NetConfig(**net), **d)
+
+
+# --------------------------------------------------------------------------------------
+# Training data: frames decoded once, at the working resolution, kept in memory
+# --------------------------------------------------------------------------------------
+
+@dataclass
+class TrainingSet:
+    """Frames of a split at the network resolution and the items to train on.
+
+    ``rgb`` uint8 [N, h, w, 3]; ``depth`` float32 [N, h, w] metres (supervised only);
+    ``targets`` int [M] frame rows; ``sources`` int [M, S] frame rows; ``T`` float32
+    [M, S, 4, 4] target -> source camera; ``K`` float32 [3, 3] at h x w.
+    """
+    rgb: np.ndarray
+    depth: np.ndarray | None
+    targets: np.ndarray
+    sources: np.ndarray
+    T: np.ndarray
+    K: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.targets)
+
+
+def _read_rgb(path: Path, size: tuple[int, int]) -> np.ndarray:
+    from ecl_sim.dataset import decode_rgb
+    rgb = decode_rgb(path, path.read_bytes())
+    return cv2.resize(rgb, size[::-1], interpolation=cv2.INTER_AREA)
+
+
+def _read_depth(path: Path, size: tuple[int, int]) -> np.ndarray:
+    from ecl_sim.dataset import DEPTH_SCALE, decode_u16
+    d = decode_u16(path, path.read_bytes()).astype(np.float32) / np.float32(DEPTH_SCALE)
+    return cv2.resize(d, size[::-1], interpolation=cv2.INTER_NEAREST)
+
+
+def load_training_set(root: Path, split: str, cfg: DepthConfig, progress: bool = True) -> TrainingSet:
+    """Decode the frames a run needs (pairs' frames, or every frame when supervised)."""
+    from tqdm import tqdm
+    from ecl_sim.dataset import frame_names
+    from ecl_sim.torch_dataset import FramePairs, relative_pose
+    from ecl_sim.camera import intrinsics
+    pairs = FramePairs(root, split, num_sources=cfg.num_sources, rgb="uint8_hwc")
+    index = pairs.frames.index
+    if cfg.supervised:
+        wanted = [(t, i) for t, m in enumerate(index.meta) for i in range(m["frames"])]
+    else:
+        wanted = sorted({(t, f) for t, i, srcs in pairs.pairs for f in (i, *srcs)})
+    if not wanted:
+        raise ValueError(f"{root}/{split}: no {'frames' if cfg.supervised else 'MoveAhead pairs'} to train on")
+    row = {key: k for k, key in enumerate(wanted)}
+    size = (cfg.height, cfg.width)
+    rgb = np.empty((len(wanted), *size, 3), np.uint8)
+    depth = np.empty((len(wanted), *size), np.float32) if cfg.supervised else None
+    for k, (t, i) in enumerate(tqdm(wanted, desc="decode frames", disable=not progress)):
+        m, d = index.meta[t], index.dirs[t]
+        names = frame_names(i, m["rgb_format"])
+        rgb[k] = _read_rgb(d / names["rgb"], size)
+        if depth is not None:
+            depth[k] = _read_depth(d / names["depth"], size)
+    h0, w0 = index.meta[0]["size"]
+    K = intrinsics(w0, h0).astype(np.float32)
+    K[0] *= cfg.width / w0
+    K[1] *= cfg.height / h0
+    if cfg.supervised:
+        n = len(wanted)
+        return TrainingSet(rgb, depth, np.arange(n), np.zeros((n, 0), np.int64),
+                           np.zeros((n, 0, 4, 4), np.float32), K)
+    targets = np.array([row[(t, i)] for t, i, _ in pairs.pairs])
+    sources = np.array([[row[(t, s)] for s in srcs] for t, _, srcs in pairs.pairs])
+    T = np.stack([np.stack([relative_pose(index.meta[t]["pose"][i], index.meta[t]["pose"][s])
+                            for s in srcs]) for t, i, srcs in pairs.pairs]).astype(np.float32)
+    return TrainingSet(rgb, None, targets, sources, T, K)
+
+
+def batch_indices(n: int, batch_size: int, step: int, seed: int) -> np.ndarray:
+    """Item indices of optimiser step ``step``: epochs of seeded permutations, so a run
+    resumed at any step draws exactly the batches of an uninterrupted one."""
+    per_epoch = max(n // batch_size, 1)
+    epoch, k = divmod(step, per_epoch)
+    perm = np.random.default_rng([seed, epoch]).permutation(n)
+    if n < batch_size:
+        perm = np.resize(perm, batch_size)
+    return perm[k * batch_size:(k + 1) * batch_size]
+
+
+FLIP = torch.diag(torch.tensor([-1.0, 1.0, 1.0, 1.0]))
+
+
+def make_batch(data: TrainingSet, idx: np.ndarray, flip: np.ndarray) -> dict:
+    """Tensors of items ``idx``; items with ``flip`` True mirrored left-right (the
+    principal point is the image centre, so K is unchanged and T becomes F T F)."""
+    def img(rows):
+        return torch.from_numpy(data.rgb[rows]).permute(0, 3, 1, 2).float().div_(255.0)
+    fl = torch.from_numpy(flip)
+    tgt = img(data.targets[idx])
+    tgt = torch.where(fl[:, None, None, None], tgt.flip(-1), tgt)
+    batch = {"target": tgt, "K": torch.from_numpy(data.K).expand(len(idx), 3, 3)}
+    if data.depth is not None:
+        d = torch.from_numpy(data.depth[data.targets[idx]])[:, None]
+        batch["depth"] = torch.where(fl[:, None, None, None], d.flip(-1), d)
+    s = data.sources.shape[1]
+    if s:
+        src = img(data.sources[idx].reshape(-1)).reshape(len(idx), s, *tgt.shape[1:])
+        batch["sources"] = torch.where(fl[:, None, None, None, None], src.flip(-1), src)
+        T = torch.from_numpy(data.T[idx])
+        batch["T"] = torch.where(fl[:, None, None, None], FLIP @ T @ FLIP, T)
+    return batch
+
+
+# --------------------------------------------------------------------------------------
+# Losses
+# --------------------------------------------------------------------------------------
+
+def _up(x: torch.Tensor, size) -> torch.Tensor:
+    return x if x.shape[-2:] == size else F.interpolate(x, size=size, mode="bilinear",
+                                                        align_corners=False)
+
+
+def self_supervised_loss(out: dict, batch: dict, cfg: DepthConfig) -> dict:
+    """Uncertainty-weighted, auto-masked minimum reprojection + smoothness, all scales."""
+    tgt, src, T, K = batch["target"], batch["sources"], batch["T"], batch["K"]
+    b, s = src.shape[:2]
+    size = tgt.shape[-2:]
+    with torch.no_grad():
+        identity = reprojection_errors(src, tgt, cfg.ssim_weight)
+    photo, smooth = 0.0, 0.0
+    for k, (disp, log_sigma) in enumerate(zip(out["disp"], out["log_sigma"])):
+        depth = disp_to_depth(_up(disp, size))
+        warped, valid = inverse_warp(src.flatten(0, 1), depth.repeat_interleave(s, 0),
+                                     T.flatten(0, 1), K.repeat_interleave(s, 0))
+        errors = reprojection_errors(warped.unflatten(0, (b, s)), tgt, cfg.ssim_weight)
+        err, mask = min_reprojection(errors, valid.unflatten(0, (b, s)), identity)
+        photo = photo + uncertainty_nll(err, _up(log_sigma, size), mask, cfg.nll_beta)
+        img_k = F.interpolate(tgt, size=disp.shape[-2:], mode="area")
+        smooth = smooth + edge_aware_smoothness(disp, img_k) / 2 ** k
+    n = len(out["disp"])
+    photo, smooth = photo / n, smooth / n
+    return {"loss": photo + cfg.smooth_weight * smooth, "photometric": photo,
+            "smoothness": smooth, "automask": mask.float().mean()}
+
+
+def supervised_loss(out: dict, batch: dict, cfg: DepthConfig) -> dict:
+    """Laplace NLL of the log-depth error on pixels with a reading within the range."""
+    gt = batch["depth"]
+    valid = (gt > cfg.net.min_depth) & (gt <= cfg.net.max_depth)
+    log_gt = torch.log(gt.clamp(min=cfg.net.min_depth))
+    nll, l1 = 0.0, 0.0
+    for disp, log_sigma in zip(out["disp"], out["log_sigma"]):
+        err = (torch.log(disp_to_depth(_up(disp, gt.shape[-2:]))) - log_gt).abs()
+        nll = nll + uncertainty_nll(err, _up(log_sigma, gt.shape[-2:]), valid, cfg.nll_beta)
+        l1 = l1 + (err * valid).sum() / valid.sum().clamp(min=1)
+    n = len(out["disp"])
+    return {"loss": nll / n, "log_depth_l1": l1 / n}
+
+
+# --------------------------------------------------------------------------------------
+# Training loop
+# --------------------------------------------------------------------------------------
+
+def _resume_config(ckpt: dict, cfg: DepthConfig, path: Path) -> DepthConfig:
+    old = DepthConfig.from_dict(ckpt["config"])
+    keep = dataclasses.replace(old, steps=cfg.steps)
+    if dataclasses.replace(cfg, checkpoint_every=old.checkpoint_every) != \
+            dataclasses.replace(keep, checkpoint_every=old.checkpoint_every):
+        diff = [f.name for f in dataclasses.fields(cfg)
+                if f.name not in ("steps", "checkpoint_every")
+                and getattr(cfg, f.name) != getattr(old, f.name)]
+        raise ValueError(f"{path}: checkpoint was trained with other settings ({', '.join(diff)});"
+                         " use another --out or the same settings")
+    return dataclasses.replace(keep, checkpoint_every=cfg.checkpoint_every)
+
+
+def _lr(cfg: DepthConfig, step: int) -> float:
+    return cfg.lr * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * step / cfg.steps)))
+
+
+def train_depth(data: Path, out: Path, *, supervised: bool = False, steps: int | None = None,
+                batch_size: int | None = None, seed: int = 0, progress: bool = True,
+                split: str = "train", config: DepthConfig | None = None,
+                stop_at: int | None = None) -> dict:
+    """Train (or resume) a depth model on ``data/split``; checkpoint ``out/depth.pt``.
+
+    ``config`` gives every setting; ``supervised``, ``steps``, ``batch_size`` and
+    ``seed`` override it. Rerunning with the same ``out`` continues from the saved step
+    and, with the same ``steps``, ends with exactly the weights of an uninterrupted run
+    (deterministic given the seed; batches and the cosine learning-rate schedule are
+    functions of the step). Raising ``steps`` on a finished run trains further on a
+    stretched schedule. ``stop_at`` ends this call after that step (checkpointed), as an
+    interruption would. Returns the mean losses of the last 50 steps of this call, the
+    step reached, the wall time and the number of training items.
+    """
+    from tqdm import tqdm
+    data, out = Path(data), Path(out)
+    cfg = config or DepthConfig()
+    cfg = dataclasses.replace(cfg, supervised=supervised, seed=seed,
+                              steps=steps or cfg.steps, batch_size=batch_size or cfg.batch_size)
+    ckpt = checkpoint.latest(out, CHECKPOINT)
+    if ckpt is not None:
+        cfg = _resume_config(ckpt, cfg, out / f"{CHECKPOINT}.pt")
+    torch.manual_seed(cfg.seed)
+    net = DepthNet(cfg.net)
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    start = 0
+    if ckpt is not None:
+        net.load_state_dict(ckpt["model"])
+        opt.load_state_dict(ckpt["optimizer"])
+        start = int(ckpt["step"])
+    train_set = load_training_set(data, split, cfg, progress) if start < cfg.steps else None
+    if train_set is not None and len(train_set) == 0:
+        raise ValueError(f"{data}/{split}: no training items")
+    loss_fn = supervised_loss if cfg.supervised else self_supervised_loss
+    history: dict[str, list[float]] = {}
+    t0 = time.time()
+
+    def save(step: int) -> None:
+        checkpoint.save(out / f"{CHECKPOINT}.pt", {
+            "model": net.state_dict(), "optimizer": opt.state_dict(), "step": step,
+            "config": cfg.to_dict(), "data": str(data), "split": split})
+
+    net.train()
+    bar = tqdm(total=cfg.steps, initial=start, desc="depth" + (" (supervised)" * cfg.supervised),
+               disable=not progress, unit="step")
+    end = cfg.steps if stop_at is None else min(cfg.steps, max(stop_at, start))
+    for step in range(start, end):
+        for g in opt.param_groups:
+            g["lr"] = _lr(cfg, step)
+        idx = batch_indices(len(train_set), cfg.batch_size, step, cfg.seed)
+        flip = np.random.default_rng([cfg.seed, step, 1]).random(len(idx)) < 0.5
+        batch = make_batch(train_set, idx, flip & cfg.flip)
+        losses = loss_fn(net(batch["target"]), batch, cfg)
+        opt.zero_grad(set_to_none=True)
+        losses["loss"].backward()
+        opt.step()
+        for k, v in losses.items():
+            history.setdefault(k, []).append(float(v.detach()))
+        bar.update(1)
+        bar.set_postfix(loss=f"{history['loss'][-1]:.4f}")
+        if (step + 1) % cfg.checkpoint_every == 0:
+            save(step + 1)
+    bar.close()
+    if end > start:
+        save(end)
+    result = {k: float(np.mean(v[-50:])) for k, v in history.items()}
+    result.update(step=max(end, start), seconds=round(time.time() - t0, 1),
+                  items=len(train_set) if train_set is not None else 0)
+    return result
+
+
+# --------------------------------------------------------------------------------------
+# Inference
+# --------------------------------------------------------------------------------------
+
+class DepthModel:
+    """A trained depth network behind a numpy interface (any input size).
+
+    >>> model = DepthModel.load("runs/models/depth")          # doctest: +SKIP
+    >>> depth, sigma = model.predict(rgb)  # uint8 [H, W, 3] -> float32 [H, W] m, [H, W] m
+    """
+
+    def __init__(self, net: DepthNet, cfg: DepthConfig):
+        self.net = net.eval()
+        self.cfg = cfg
+
+    @classmethod
+    def load(cls, run_dir: str | Path) -> "DepthModel":
+        """The model in ``run_dir/depth.pt``; a bad file raises CheckpointError naming it."""
+        path = Path(run_dir) / f"{CHECKPOINT}.pt"
+        ckpt = checkpoint.load(path)
+        try:
+            cfg = DepthConfig.from_dict(ckpt["config"])
+            net = DepthNet(cfg.net)
+            net.load_state_dict(ckpt["model"])
+        except (KeyError, TypeError, ValueError, RuntimeError) as e:
+            raise checkpoint.CheckpointError(path, f"not a depth checkpoint ({e})") from None
+        return cls(net, cfg)
+
+    @torch.no_grad()
+    def predict_batch(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``rgb`` uint8 [B, H, W, 3] -> (depth float32 [B, H, W] m, sigma float32 [B, H, W] m)."""
+        rgb = np.asarray(rgb)
+        if rgb.ndim != 4 or rgb.shape[-1] != 3 or rgb.dtype != np.uint8:
+            raise ValueError(f"rgb: expected uint8 [B, H, W, 3], got {rgb.dtype} {rgb.shape}")
+        b, h, w, _ = rgb.shape
+        size = (self.cfg.width, self.cfg.height)
+        small = np.stack([cv2.resize(im, size, interpolation=cv2.INTER_AREA)
+                          if (h, w) != size[::-1] else im for im in rgb])
+        x = torch.from_numpy(small).permute(0, 3, 1, 2).float().div_(255.0)
+        out = self.net(x)
+        depth = disp_to_depth(out["disp"][0])
+        sigma = depth * torch.exp(out["log_sigma"][0])
+        maps = torch.cat([depth, sigma], 1)
+        maps = F.interpolate(maps, size=(h, w), mode="bilinear", align_corners=False)
+        maps = maps.numpy().astype(np.float32)
+        return maps[:, 0], maps[:, 1]
+
+    def predict(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``rgb`` uint8 [H, W, 3] -> (depth float32 [H, W] metres, sigma float32 [H, W] metres)."""
+        rgb = np.asarray(rgb)
+        if rgb.ndim != 3:
+            raise ValueError(f"rgb: expected uint8 [H, W, 3], got {rgb.dtype} {rgb.shape}")
+        depth, sigma = self.predict_batch(rgb[None])
+        return depth[0], sigma[0]
+
+
+def time_inference(model: DepthModel, height: int = 300, width: int = 300,
+                   repeats: int = 50, seed: int = 0) -> dict:
+    """Cost of :meth:`DepthModel.predict` on one random uint8 frame, in ms over
+    ``repeats`` calls after 5 warm-up calls: wall time (median, min, p90) and CPU time of
+    this process (median; equals wall time on an idle machine with one torch thread,
+    and stays meaningful when other jobs share the cores)."""
+    rgb = np.random.default_rng(seed).integers(0, 256, (height, width, 3), dtype=np.uint8)
+    for _ in range(5):
+        model.predict(rgb)
+    wall, cpu = [], []
+    for _ in range(repeats):
+        t, c = time.perf_counter(), time.process_time()
+        model.predict(rgb)
+        wall.append((time.perf_counter() - t) * 1000)
+        cpu.append((time.process_time() - c) * 1000)
+    return {"ms_median": float(np.median(wall)), "ms_min": float(np.min(wall)),
+            "ms_p90": float(np.percentile(wall, 90)), "cpu_ms_median": float(np.median(cpu)),
+            "size": [height, width], "threads": torch.get_num_threads()}
+
+
+# --------------------------------------------------------------------------------------
+# Metrics
+# --------------------------------------------------------------------------------------
+
+def depth_metrics(pred, gt, sigma=None, valid=None, max_pixels: int = 200_000, seed: int = 0) -> dict:
+    """AbsRel, RMSE (m), delta1 (max(p/g, g/p) < 1.25) over valid pixels, pooled.
+
+    Arrays of one shape (any: [H, W] or [N, H, W]). Pixels count where ``gt > 0`` (0 = no
+    reading), ``gt <= 10 m`` and ``valid`` (optional bool). With ``sigma``,
+    ``sigma_error_spearman`` is the Spearman rank correlation of sigma with |pred - gt|
+    over at most ``max_pixels`` of those pixels (seeded subsample).
+    """
+    pred, gt = np.asarray(pred, np.float64), np.asarray(gt, np.float64)
+    if pred.shape != gt.shape:
+        raise ValueError(f"pred {pred.shape} and gt {gt.shape} differ in shape")
+    keep = (gt > 0) & (gt <= MAX_EVAL_DEPTH) & np.isfinite(pred)
+    if valid is not None:
+        keep &= np.asarray(valid, bool)
+    if not keep.any():
+        raise ValueError("no valid pixels (gt > 0, gt <= 10 m) to evaluate")
+    p, g = pred[keep], gt[keep]
+    err = np.abs(p - g)
+    out = {"depth_absrel": float(np.mean(err / g)), "depth_rmse": float(np.sqrt(np.mean(err ** 2))),
+           "depth_delta1": float(np.mean(np.maximum(p / g, g / p) < 1.25)), "pixels": int(keep.sum())}
+    if sigma is not None:
+        s = np.asarray(sigma, np.float64)
+        if s.shape != gt.shape:
+            raise ValueError(f"sigma {s.shape} and gt {gt.shape} differ in shape")
+        s = s[keep]
+        if len(s) > max_pixels:
+            pick = np.random.default_rng(seed).choice(len(s), max_pixels, replace=False)
+            s, err = s[pick], err[pick]
+        out["sigma_error_spearman"] = float(spearmanr(s, err)[0])
+    return out
+
+
+def evaluate_depth(model: DepthModel, data_root, split: str = "test_unseen",
+                   max_frames: int = 300, batch_size: int = 16) -> dict:
+    """:func:`depth_metrics` over up to ``max_frames`` frames of a split (evenly spaced,
+    at the dataset's resolution) plus ``sigma_error_spearman_per_frame`` (mean of the
+    per-frame Spearman correlations: ranking within an image only) and ``frames``."""
+    from ecl_sim.torch_dataset import Frames
+    frames = Frames(data_root, split, masks=False)
+    n = min(max_frames, len(frames))
+    pick = np.unique(np.linspace(0, len(frames) - 1, n).round().astype(int))
+    preds, sigmas, gts = [], [], []
+    for start in range(0, len(pick), batch_size):
+        items = [frames[int(i)] for i in pick[start:start + batch_size]]
+        d, s = model.predict_batch(np.stack([it["rgb"].numpy() for it in items]))
+        preds.append(d), sigmas.append(s), gts.append(np.stack([it["depth"].numpy() for it in items]))
+    pred, sigma, gt = np.concatenate(preds), np.concatenate(sigmas), np.concatenate(gts)
+    out = depth_metrics(pred, gt, sigma)
+    per = []
+    for p, s, g in zip(pred, sigma, gt):
+        keep = (g > 0) & (g <= MAX_EVAL_DEPTH)
+        if keep.sum() > 10:
+            per.append(spearmanr(s[keep], np.abs(p - g)[keep])[0])
+    out["sigma_error_spearman_per_frame"] = float(np.nanmean(per)) if per else float("nan")
+    out["frames"] = int(len(pick))
+    return out

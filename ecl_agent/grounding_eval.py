@@ -1,0 +1,210 @@
+"""Grounding accuracy of the concept learner on demonstration frames (evaluation only).
+
+Every ground-truth instance visible in a frame with at least ``min_area`` of the image
+(default ``MIN_AREA`` = 0.5 %, i.e. 128 pixels at 160 x 160: below that an object is a
+few pixels wide and neither recognisable nor a sensible interaction target) is one
+trial. It is *recalled* when a proposal overlaps it with IoU >= ``IOU`` = 0.5, and
+*correct* when such a proposal is grounded to the instance's class. Classes come from
+the trajectory's ``instance_table`` (privileged: read here only, never in training).
+
+Accuracy is pooled over trials (micro average) for all classes, the small classes
+(catalog ``pickupable``) and the large ones (the rest: fixtures and receptacles), as in
+the paper's appendix; per-class tables and a confusion matrix (ground-truth class vs
+grounded class, plus a "missed" column for unrecalled instances) are kept as well.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ecl_sim.catalog import CATALOG
+
+MIN_AREA = 0.005
+IOU = 0.5
+MISSED = "(missed)"
+
+
+def is_small(cls: str) -> bool:
+    return CATALOG[cls].pickupable
+
+
+def instance_classes(traj_data: dict) -> dict[int, str]:
+    """``{instance id: class}`` from a trajectory's ``instance_table`` (id -> [name, class])."""
+    return {int(k): v[1] for k, v in traj_data["instance_table"].items()}
+
+
+def visible_instances(instance: np.ndarray, classes: dict[int, str],
+                      min_area: float = MIN_AREA) -> tuple[np.ndarray, list[str]]:
+    """Masks bool [G, H, W] and classes of instances covering >= ``min_area`` of the frame
+    (id 0, the room shell, excluded)."""
+    ids, counts = np.unique(instance, return_counts=True)
+    keep = (ids > 0) & (counts >= min_area * instance.size)
+    ids = ids[keep]
+    unknown = [int(i) for i in ids if int(i) not in classes]
+    if unknown:
+        raise ValueError(f"instance ids {unknown} are missing from the instance table")
+    return instance[None] == ids[:, None, None], [classes[int(i)] for i in ids]
+
+
+def iou_matrix(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """[A, B] IoU between bool masks ``a`` [A, H, W] and ``b`` [B, H, W]."""
+    if a.shape[1:] != b.shape[1:]:
+        raise ValueError(f"mask sizes differ: {a.shape[1:]} vs {b.shape[1:]}")
+    fa = a.reshape(len(a), -1).astype(np.float32)
+    fb = b.reshape(len(b), -1).astype(np.float32)
+    inter = fa @ fb.T
+    union = fa.sum(1)[:, None] + fb.sum(1)[None] - inter
+    return inter / np.maximum(union, 1.0)
+
+
+@dataclass
+class Tally:
+    """Counts per ground-truth class: trials, recalled, correct; and the confusion pairs."""
+
+    trials: dict = field(default_factory=dict)
+    recalled: dict = field(default_factory=dict)
+    correct: dict = field(default_factory=dict)
+    confusion: dict = field(default_factory=dict)     # "gt|pred" -> count
+    frames: int = 0
+
+    def add(self, gt: str, pred: str | None):
+        self.trials[gt] = self.trials.get(gt, 0) + 1
+        if pred is not None:
+            self.recalled[gt] = self.recalled.get(gt, 0) + 1
+        if pred == gt:
+            self.correct[gt] = self.correct.get(gt, 0) + 1
+        key = f"{gt}|{pred if pred is not None else MISSED}"
+        self.confusion[key] = self.confusion.get(key, 0) + 1
+
+
+def score_frame(tally: Tally, gt_masks: np.ndarray, gt_classes: list[str],
+                prop_masks: np.ndarray, prop_classes: list[str]) -> None:
+    """Add one frame's trials: each instance takes its best-IoU proposal if IoU >= 0.5."""
+    tally.frames += 1
+    if len(gt_classes) == 0:
+        return
+    if len(prop_classes) == 0:
+        for g in gt_classes:
+            tally.add(g, None)
+        return
+    iou = iou_matrix(gt_masks, prop_masks)
+    for g, row in zip(gt_classes, iou):
+        j = int(row.argmax())
+        tally.add(g, prop_classes[j] if row[j] >= IOU else None)
+
+
+def _acc(num: int, den: int) -> float | None:
+    return num / den if den else None
+
+
+def summarize(tally: Tally) -> dict:
+    """Accuracy (overall / small / large), proposal recall and per-class rows."""
+    out = {}
+    for name, sel in (("", lambda c: True), ("_small", is_small),
+                      ("_large", lambda c: not is_small(c))):
+        cls = [c for c in tally.trials if sel(c)]
+        n = sum(tally.trials[c] for c in cls)
+        out[f"grounding_acc{name}"] = _acc(sum(tally.correct.get(c, 0) for c in cls), n)
+        out[f"proposal_recall{name}"] = _acc(sum(tally.recalled.get(c, 0) for c in cls), n)
+        out[f"trials{name}"] = n
+    out["frames"] = tally.frames
+    out["per_class"] = {c: {"size": "small" if is_small(c) else "large",
+                            "trials": tally.trials[c],
+                            "recall": _acc(tally.recalled.get(c, 0), tally.trials[c]),
+                            "accuracy": _acc(tally.correct.get(c, 0), tally.trials[c])}
+                        for c in sorted(tally.trials, key=lambda c: -tally.trials[c])}
+    return out
+
+
+def markdown_tables(summary: dict, title: str = "Grounding accuracy") -> str:
+    """Two markdown tables (small objects, large objects) of per-class accuracy."""
+    def pct(v):
+        return "-" if v is None else f"{100 * v:.1f}"
+    lines = [f"## {title}", "",
+             f"overall {pct(summary['grounding_acc'])} % | small "
+             f"{pct(summary['grounding_acc_small'])} % | large "
+             f"{pct(summary['grounding_acc_large'])} % | proposal recall@0.5 "
+             f"{pct(summary['proposal_recall'])} % ({summary['trials']} instances, "
+             f"{summary['frames']} frames)", ""]
+    for size in ("small", "large"):
+        lines += [f"### {size} objects", "", "| class | instances | recall@0.5 % | accuracy % |",
+                  "|---|---:|---:|---:|"]
+        for c, row in summary["per_class"].items():
+            if row["size"] == size:
+                lines.append(f"| {c} | {row['trials']} | {pct(row['recall'])} | "
+                             f"{pct(row['accuracy'])} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def confusion_array(tally: Tally) -> tuple[np.ndarray, list[str], list[str]]:
+    """Counts [R, C]: rows = ground-truth classes seen, columns = those + grounded classes
+    + ``MISSED``."""
+    rows = sorted(tally.trials)
+    preds = {k.split("|")[1] for k in tally.confusion} - {MISSED}
+    cols = rows + sorted(preds - set(rows)) + [MISSED]
+    m = np.zeros((len(rows), len(cols)), np.int64)
+    for k, n in tally.confusion.items():
+        g, p = k.split("|")
+        m[rows.index(g), cols.index(p)] += n
+    return m, rows, cols
+
+
+def plot_confusion(tally: Tally, path, title: str = "grounding confusion") -> Path:
+    """Row-normalised confusion matrix PNG at ``path``."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    m, rows, cols = confusion_array(tally)
+    norm = m / np.maximum(m.sum(1, keepdims=True), 1)
+    fig, ax = plt.subplots(figsize=(2 + 0.22 * len(cols), 2 + 0.22 * len(rows)))
+    ax.imshow(norm, cmap="viridis", vmin=0, vmax=1, aspect="auto")
+    ax.set_xticks(range(len(cols)), cols, rotation=90, fontsize=6)
+    ax.set_yticks(range(len(rows)), rows, fontsize=6)
+    ax.set_xlabel("grounded as")
+    ax.set_ylabel("ground truth")
+    ax.set_title(title, fontsize=8)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def pick_frames(frame_counts: list[int], max_frames: int | None) -> list[tuple[int, int]]:
+    """(trajectory, frame) pairs spread evenly over a split (all when ``max_frames`` is None)."""
+    picks = [(t, i) for t, n in enumerate(frame_counts) for i in range(n)]
+    if max_frames is not None and len(picks) > max_frames:
+        sel = np.linspace(0, len(picks) - 1, max_frames).round().astype(int)
+        picks = [picks[j] for j in sel]
+    return picks
+
+
+def evaluate_grounding(data, split, proposal_model, concept_model, *, max_frames=None,
+                       min_area: float = MIN_AREA, modes=("predicted", "oracle"),
+                       progress: bool = False) -> dict[str, tuple[dict, Tally]]:
+    """``{mode: (summary, tally)}`` over frames of ``data/split`` for each proposal mode."""
+    from tqdm import tqdm
+
+    from ecl_sim import dataset as ds
+    dirs = ds.trajectory_dirs(data, split)
+    if not dirs:
+        raise ValueError(f"{Path(data) / split}: no trajectories")
+    metas = [ds.load_trajectory(d, verify=False) for d in dirs]
+    tallies = {m: Tally() for m in modes}
+    for t, i in tqdm(pick_frames([m["frames"] for m in metas], max_frames),
+                     desc="grounding", disable=not progress):
+        f = ds.load_frame(dirs[t], i)
+        gt_masks, gt_classes = visible_instances(f["instance"], instance_classes(metas[t]),
+                                                 min_area)
+        for mode in modes:
+            props = (proposal_model.oracle(f["rgb"], f["instance"]) if mode == "oracle"
+                     else proposal_model(f["rgb"]))
+            idx, _ = concept_model.ground(props)
+            score_frame(tallies[mode], gt_masks, gt_classes, props.masks,
+                        [concept_model.classes[k] for k in idx])
+    return {m: (summarize(tl), tl) for m, tl in tallies.items()}

@@ -1,0 +1,278 @@
+"""Class-agnostic object proposals: inference (predicted or oracle masks) and training.
+
+:class:`ProposalModel` turns one RGB frame into :class:`Proposals`: bool masks at the
+input resolution, scores and 1024-d features. Masks come from the proposal network's
+centre heatmap and offset votes (:mod:`ecl_agent.proposal_net`); in oracle mode they
+are the ground-truth instance masks (still no classes) and only the features come from
+the network. Features = masked averages of the network's multi-scale maps + colour
+statistics + mask geometry, lifted to 1024-d by a fixed orthonormal matrix.
+
+:func:`train_proposals` learns the network from instance masks only (instance ids of the
+demonstration frames; id 0 = room shell = background; no class labels are read).
+
+Example:
+    >>> model = ProposalModel.load("runs/models/proposals")        # doctest: +SKIP
+    >>> props = model(rgb)            # rgb uint8 [H, W, 3]         # doctest: +SKIP
+    >>> props.masks.shape, props.features.shape                     # doctest: +SKIP
+    ((N, H, W), (N, 1024))
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import torch
+import torch.nn.functional as F
+from tqdm import tqdm
+
+from ecl_agent import checkpoint
+from ecl_agent import proposal_net as pn
+
+CHECKPOINT = "proposals"
+PEAK_THRESHOLD = 0.2         # minimum centre-heatmap probability of a proposal
+FG_THRESHOLD = 0.5           # foreground probability of a pixel
+MAX_PROPOSALS = 48
+MIN_PIXELS = 6               # proposals smaller than this (working-resolution pixels) go
+WORK_SIZE = 160              # pixels are grouped at most at this resolution per side
+
+
+@dataclass
+class Proposals:
+    """Proposals of one frame: ``masks`` bool [N, H, W] (input resolution), ``scores``
+    float32 [N] in [0, 1], ``features`` float32 [N, 1024]."""
+
+    masks: np.ndarray
+    scores: np.ndarray
+    features: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.masks.shape[0])
+
+
+def check_rgb(rgb) -> np.ndarray:
+    rgb = np.asarray(rgb)
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+        raise ValueError(f"rgb: expected uint8 [H, W, 3], got {rgb.dtype} {rgb.shape}")
+    return rgb
+
+
+def net_input(rgb: np.ndarray, size: int = pn.INPUT_SIZE) -> torch.Tensor:
+    """uint8 [H, W, 3] -> float [1, 3, size, size] in [0, 1] (area resize)."""
+    small = cv2.resize(rgb, (size, size), interpolation=cv2.INTER_AREA)
+    return torch.from_numpy(small).permute(2, 0, 1)[None].float().div_(255.0)
+
+
+def find_peaks(heat: torch.Tensor, threshold: float, max_peaks: int) -> torch.Tensor:
+    """Local maxima (3x3) of a heatmap [G, G] above ``threshold``: [K, 2] (x, y) cells."""
+    pooled = F.max_pool2d(heat[None, None], 3, 1, 1)[0, 0]
+    keep = (heat == pooled) & (heat > threshold)
+    ys, xs = torch.nonzero(keep, as_tuple=True)
+    vals = heat[ys, xs]
+    order = torch.argsort(vals, descending=True)[:max_peaks]
+    return torch.stack([xs[order], ys[order]], 1).float()
+
+
+def group_pixels(fg_logit: torch.Tensor, offset: torch.Tensor, peaks: torch.Tensor,
+                 size: tuple[int, int]) -> torch.Tensor:
+    """Instance label map [H, W] (0 = background, k = peak k-1) by offset voting.
+
+    ``fg_logit`` [G, G] and ``offset`` [2, G, G] are upsampled bilinearly to ``size``;
+    every foreground pixel votes for (its grid position + offset) and joins the nearest
+    peak.
+    """
+    h, w = size
+    g = fg_logit.shape[-1]
+    labels = torch.zeros(h, w, dtype=torch.long)
+    if len(peaks) == 0:
+        return labels
+    up = F.interpolate(torch.cat([fg_logit[None], offset])[None], size=(h, w),
+                       mode="bilinear", align_corners=False)[0]
+    ys, xs = torch.nonzero(up[0] > np.log(FG_THRESHOLD / (1 - FG_THRESHOLD)), as_tuple=True)
+    if len(ys) == 0:
+        return labels
+    gx = (xs.float() + 0.5) * g / w - 0.5 + up[1, ys, xs] * g
+    gy = (ys.float() + 0.5) * g / h - 0.5 + up[2, ys, xs] * g
+    d = torch.cdist(torch.stack([gx, gy], 1), peaks)
+    labels[ys, xs] = d.argmin(1) + 1
+    return labels
+
+
+class ProposalModel:
+    """The trained proposal network with its inference settings."""
+
+    def __init__(self, net: pn.ProposalNet, config: dict | None = None):
+        self.net = net.eval()
+        self.config = dict(config or {})
+
+    @classmethod
+    def load(cls, run_dir) -> "ProposalModel":
+        ckpt = checkpoint.load(Path(run_dir) / f"{CHECKPOINT}.pt")
+        net = pn.build_net()
+        net.load_state_dict(ckpt["model"])
+        return cls(net, ckpt.get("config"))
+
+    @torch.no_grad()
+    def _forward(self, rgb: np.ndarray) -> tuple[dict, torch.Tensor]:
+        x = net_input(rgb)
+        out = self.net(x)
+        rgb_grid = F.interpolate(x, size=(pn.GRID, pn.GRID), mode="area")[0]
+        return out, rgb_grid
+
+    @torch.no_grad()
+    def _features(self, out: dict, labels: torch.Tensor, n: int,
+                  rgb_grid: torch.Tensor) -> np.ndarray:
+        desc = pn.pool_descriptors([f[0] for f in out["feats"]], labels, n, rgb_grid)
+        return (desc @ self.net.lift).numpy().astype(np.float32)
+
+    @torch.no_grad()
+    def __call__(self, rgb) -> Proposals:
+        """Predicted proposals of one frame (uint8 [H, W, 3]).
+
+        Pixels are grouped at a working resolution of at most ``WORK_SIZE`` per side;
+        larger frames get the label map upsampled (nearest) to the input resolution.
+        """
+        rgb = check_rgb(rgb)
+        h, w = rgb.shape[:2]
+        out, rgb_grid = self._forward(rgb)
+        heat = torch.sigmoid(out["center"][0, 0])
+        peaks = find_peaks(heat, PEAK_THRESHOLD, MAX_PROPOSALS)
+        work = (min(h, WORK_SIZE), min(w, WORK_SIZE))
+        labels = group_pixels(out["fg"][0, 0], out["offset"][0], peaks, work)
+        area = torch.bincount(labels.flatten(), minlength=len(peaks) + 1)[1:]
+        ids = torch.nonzero(area >= MIN_PIXELS)[:, 0]
+        remap = torch.zeros(len(peaks) + 1, dtype=torch.long)
+        remap[ids + 1] = torch.arange(1, len(ids) + 1)
+        labels = remap[labels]                                  # 1..n, small ones dropped
+        n = len(ids)
+        cells = pn.cell_fractions(labels, n)
+        fg = torch.sigmoid(out["fg"][0, 0])
+        fg_mean = (cells * fg).sum((1, 2)) / cells.sum((1, 2)).clamp_min(1e-6)
+        pk = peaks[ids].long()
+        scores = (heat[pk[:, 1], pk[:, 0]] * fg_mean).numpy().astype(np.float32)
+        features = self._features(out, labels, n, rgb_grid)
+        lab = labels.numpy().astype(np.int32)
+        if work != (h, w):
+            lab = cv2.resize(lab, (w, h), interpolation=cv2.INTER_NEAREST)
+        masks = lab[None] == np.arange(1, n + 1, dtype=np.int32)[:, None, None]
+        return Proposals(masks, scores, features)
+
+    predict = propose = __call__
+
+    @torch.no_grad()
+    def oracle(self, rgb, instance) -> Proposals:
+        """Ground-truth instance masks (ids > 0, no classes) with the network's features."""
+        rgb = check_rgb(rgb)
+        instance = np.asarray(instance)
+        if instance.shape != rgb.shape[:2]:
+            raise ValueError(f"instance: expected shape {rgb.shape[:2]}, got {instance.shape}")
+        ids, labels = np.unique(instance, return_inverse=True)
+        labels = labels.reshape(instance.shape)
+        if len(ids) and ids[0] == 0:
+            ids = ids[1:]
+        else:
+            labels = labels + 1                                  # no background pixels
+        out, rgb_grid = self._forward(rgb)
+        n = len(ids)
+        masks = instance[None] == ids[:, None, None]
+        features = self._features(out, torch.from_numpy(labels.astype(np.int64)), n, rgb_grid)
+        return Proposals(masks, np.ones(n, np.float32), features)
+
+
+# --------------------------------------------------------------------------------------
+# Training
+# --------------------------------------------------------------------------------------
+
+def load_training_frames(data, split: str = "train", frame_stride: int = 2,
+                         max_frames: int | None = None, progress: bool = True) -> dict:
+    """Decode every ``frame_stride``-th frame of a split into memory: ``rgb`` uint8
+    [F, S, S, 3] (network input size) and ``instance`` int16 [F, G, G] (grid size)."""
+    from ecl_sim.torch_dataset import Frames
+    frames = Frames(data, split, masks=False)
+    picks = [(t, i) for t, m in enumerate(frames.index.meta)
+             for i in range(0, m["frames"], frame_stride)]
+    if max_frames is not None and len(picks) > max_frames:
+        sel = np.linspace(0, len(picks) - 1, max_frames).round().astype(int)
+        picks = [picks[j] for j in sel]
+    rgb = np.zeros((len(picks), pn.INPUT_SIZE, pn.INPUT_SIZE, 3), np.uint8)
+    inst = np.zeros((len(picks), pn.GRID, pn.GRID), np.int16)
+    for j, (t, i) in enumerate(tqdm(picks, desc="decode frames", disable=not progress)):
+        f = frames.frame(t, i)
+        rgb[j] = cv2.resize(f["rgb"].numpy(), (pn.INPUT_SIZE,) * 2, interpolation=cv2.INTER_AREA)
+        inst[j] = pn.downsample_instance(f["instance"].numpy())
+    return {"rgb": rgb, "instance": inst, "trajectories": frames.trajectories}
+
+
+def make_batch(cache: dict, idx: np.ndarray, flips: np.ndarray) -> tuple[torch.Tensor, dict]:
+    """Network input and stacked targets of frames ``idx`` (horizontally flipped where
+    ``flips``)."""
+    rgbs, tgts = [], []
+    for j, flip in zip(idx, flips):
+        rgb, inst = cache["rgb"][j], cache["instance"][j]
+        if flip:
+            rgb, inst = rgb[:, ::-1], inst[:, ::-1]
+        rgbs.append(np.ascontiguousarray(rgb))
+        tgts.append(pn.make_targets(np.ascontiguousarray(inst)))
+    x = torch.from_numpy(np.stack(rgbs)).permute(0, 3, 1, 2).float().div_(255.0)
+    tgt = {k: torch.from_numpy(np.stack([t[k] for t in tgts])) for k in tgts[0]}
+    return x, tgt
+
+
+def train_proposals(data, out, *, steps: int = 1500, batch_size: int = 16, seed: int = 0,
+                    progress: bool = True, lr: float = 2e-3, checkpoint_every: int = 100,
+                    frame_stride: int = 2, max_frames: int | None = 8000,
+                    split: str = "train", cache: dict | None = None) -> dict:
+    """Train (or resume) the proposal network; writes ``out/proposals.pt``.
+
+    Deterministic given ``seed``: batch ``s`` is drawn from an RNG seeded by
+    ``(seed, s)``, so a resumed run sees the same batches as an uninterrupted one.
+    Returns a summary: steps, final losses (mean of the last 50 steps), seconds.
+    """
+    if steps < 1 or batch_size < 1:
+        raise ValueError(f"steps and batch_size must be >= 1, got {steps}, {batch_size}")
+    out = Path(out)
+    torch.manual_seed(seed)
+    net = pn.build_net()
+    opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps,
+                                                pct_start=0.05)
+    config = {"data": str(data), "split": split, "steps": steps, "batch_size": batch_size,
+              "seed": seed, "lr": lr, "frame_stride": frame_stride, "max_frames": max_frames,
+              "input_size": pn.INPUT_SIZE, "grid": pn.GRID, "feature_dim": pn.FEATURE_DIM}
+    start, history = 0, []
+    prev = checkpoint.latest(out, CHECKPOINT)
+    if prev is not None:
+        net.load_state_dict(prev["model"])
+        opt.load_state_dict(prev["optimizer"])
+        sched.load_state_dict(prev["scheduler"])
+        start, history = int(prev["step"]), list(prev.get("history", []))
+    if cache is None and start < steps:
+        cache = load_training_frames(data, split, frame_stride, max_frames, progress)
+    t0 = time.time()
+    net.train()
+    bar = tqdm(range(start, steps), desc="proposals", disable=not progress,
+               initial=start, total=steps)
+    for step in bar:
+        rng = np.random.default_rng([seed, step])
+        idx = rng.integers(0, len(cache["rgb"]), batch_size)
+        x, tgt = make_batch(cache, idx, rng.random(batch_size) < 0.5)
+        parts = pn.losses(net(x), tgt)
+        loss = pn.total_loss(parts)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        sched.step()
+        history.append({k: float(v.detach()) for k, v in parts.items()})
+        bar.set_postfix(loss=f"{float(loss.detach()):.3f}")
+        if (step + 1) % checkpoint_every == 0 or step + 1 == steps:
+            checkpoint.save(out / f"{CHECKPOINT}.pt", {
+                "model": net.state_dict(), "optimizer": opt.state_dict(),
+                "scheduler": sched.state_dict(), "step": step + 1, "config": config,
+                "history": history})
+    tail = history[-50:]
+    final = {k: float(np.mean([h[k] for h in tail])) for k in tail[0]} if tail else {}
+    return {"steps": steps, "resumed_from": start, "final_losses": final,
+            "seconds": round(time.time() - t0, 1), "checkpoint": str(out / f"{CHECKPOINT}.pt")}

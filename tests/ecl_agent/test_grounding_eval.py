@@ -1,0 +1,79 @@
+import numpy as np
+import pytest
+
+from ecl_agent import grounding_eval as ge
+
+
+def masks_of(instance, ids):
+    return np.stack([instance == i for i in ids])
+
+
+def scene():
+    inst = np.zeros((20, 20), np.int32)
+    inst[0:10, 0:10] = 1        # Apple, 25 % of the frame
+    inst[10:20, 0:20] = 2       # Fridge, 50 %
+    inst[0, 19] = 3             # Mug, one pixel: below the minimum area
+    return inst, {1: "Apple", 2: "Fridge", 3: "Mug"}
+
+
+def test_iou_matrix():
+    a = np.zeros((1, 4, 4), bool)
+    a[0, :2] = True
+    b = np.zeros((2, 4, 4), bool)
+    b[0, :1] = True
+    b[1, 2:] = True
+    assert ge.iou_matrix(a, b) == pytest.approx(np.array([[0.5, 0.0]]))
+    with pytest.raises(ValueError, match="sizes"):
+        ge.iou_matrix(a, np.zeros((1, 3, 3), bool))
+
+
+def test_visible_instances_apply_the_minimum_area():
+    inst, table = scene()
+    masks, classes = ge.visible_instances(inst, table, min_area=0.01)
+    assert classes == ["Apple", "Fridge"] and masks.shape == (2, 20, 20)
+    with pytest.raises(ValueError, match="instance table"):
+        ge.visible_instances(inst, {1: "Apple"}, min_area=0.01)
+
+
+def test_scoring_counts_recall_and_accuracy_small_and_large():
+    inst, table = scene()
+    gt, classes = ge.visible_instances(inst, table, min_area=0.01)
+    tally = ge.Tally()
+    shrunk = inst == 1
+    shrunk[:, 4:] = False                                         # IoU 0.4 with the apple
+    # frame 1: apple grounded right, fridge wrong; frame 2: apple missed, fridge right
+    ge.score_frame(tally, gt, classes, masks_of(inst, [1, 2]), ["Apple", "Cabinet"])
+    ge.score_frame(tally, gt, classes, np.stack([shrunk, inst == 2]), ["Apple", "Fridge"])
+    s = ge.summarize(tally)
+    assert s["frames"] == 2 and s["trials"] == 4
+    assert s["grounding_acc"] == 0.5 and s["proposal_recall"] == 0.75
+    assert s["grounding_acc_small"] == 0.5 and s["grounding_acc_large"] == 0.5
+    assert s["per_class"]["Apple"]["recall"] == 0.5 and s["per_class"]["Fridge"]["size"] == "large"
+    m, rows, cols = ge.confusion_array(tally)
+    assert rows == ["Apple", "Fridge"] and cols[-1] == ge.MISSED
+    assert m[rows.index("Fridge"), cols.index("Cabinet")] == 1
+    assert m[rows.index("Apple"), cols.index(ge.MISSED)] == 1
+    md = ge.markdown_tables(s)
+    assert "### small objects" in md and "| Fridge | 2 |" in md
+
+
+def test_frame_without_proposals_misses_everything():
+    inst, table = scene()
+    gt, classes = ge.visible_instances(inst, table, min_area=0.01)
+    tally = ge.Tally()
+    ge.score_frame(tally, gt, classes, np.zeros((0, 20, 20), bool), [])
+    assert ge.summarize(tally)["proposal_recall"] == 0.0
+
+
+def test_confusion_plot_is_a_png(tmp_path):
+    tally = ge.Tally()
+    tally.add("Apple", "Apple")
+    tally.add("Fridge", None)
+    path = ge.plot_confusion(tally, tmp_path / "c.png")
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_pick_frames_spreads_evenly():
+    assert ge.pick_frames([3, 2], None) == [(0, 0), (0, 1), (0, 2), (1, 0), (1, 1)]
+    picks = ge.pick_frames([50, 50], 10)
+    assert len(picks) == 10 and picks[0] == (0, 0) and picks[-1] == (1, 49)

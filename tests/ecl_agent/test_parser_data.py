@@ -1,0 +1,156 @@
+"""Parser examples: generated from the grammar (deterministic, cached) and the human set."""
+
+import json
+from collections import Counter
+
+import pytest
+
+from ecl_agent import parser_data
+from ecl_agent.parser_data import (
+    cached_examples,
+    check_examples,
+    generate_examples,
+    human_task,
+    load_human_set,
+    negative_texts,
+    task_key,
+)
+from ecl_sim.language import UNSEEN_ONLY_TERMS, VOCABULARY
+from ecl_sim.tasks import validate_task
+
+SPLIT = "test_unseen"
+
+
+@pytest.fixture(scope="module", autouse=True)
+def few_scenes():
+    """Three test_unseen scenes that together make all seven types feasible (feasibility is the slow
+    part of generating; the split has 20)."""
+    from ecl_sim import splits
+    scenes = ["kitchen_2006_p0", "bathroom_2006_p0", "kitchen_2007_p0"]
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(splits, "list_scenes", lambda split, root=splits.SCENES_DIR: scenes)
+        parser_data._scene_tasks.cache_clear()
+        yield scenes
+    parser_data._scene_tasks.cache_clear()
+
+
+@pytest.fixture(scope="module")
+def examples(few_scenes):
+    return generate_examples(SPLIT, 12, seed=3)
+
+
+def test_generated_examples_are_valid_tasks_with_text(examples, few_scenes):
+    assert len(examples) == 12
+    for e in examples:
+        assert validate_task(e["task"]) == e["task"]
+        assert e["text"].strip() and e["source"] == SPLIT and e["scene_id"] in few_scenes
+    assert len({e["task"]["task_type"] for e in examples}) >= 4
+
+
+def test_example_i_does_not_depend_on_how_many_are_generated(examples):
+    again = generate_examples(SPLIT, 5, seed=3)
+    assert again == examples[:5]
+    other = generate_examples(SPLIT, 5, seed=4)
+    assert [e["text"] for e in other] != [e["text"] for e in again]
+
+
+def test_seen_phrasing_never_uses_the_unseen_only_pool():
+    seen = generate_examples(SPLIT, 40, seed=0, language_split="train")
+    for e in seen:
+        low = e["text"].lower()
+        assert not any(f" {t} " in f" {low} " for t in UNSEEN_ONLY_TERMS if " " in t), low
+    assert all(e["source"] == "train" for e in seen)
+
+
+def test_cache_is_reused_and_keyed_by_grammar(tmp_path, monkeypatch):
+    first = cached_examples(tmp_path, SPLIT, 3, seed=1)
+    files = list(tmp_path.glob("*.json"))
+    assert len(files) == 1 and parser_data.grammar_fingerprint() in files[0].name
+
+    def fail(*a, **k):
+        raise AssertionError("regenerated although cached")
+    monkeypatch.setattr(parser_data, "generate_examples", fail)
+    assert cached_examples(tmp_path, SPLIT, 3, seed=1) == first
+    monkeypatch.setattr(parser_data, "grammar_fingerprint", lambda: "changed")
+    with pytest.raises(AssertionError, match="regenerated"):
+        cached_examples(tmp_path, SPLIT, 3, seed=1)
+
+
+def test_generate_rejects_bad_arguments():
+    with pytest.raises(ValueError, match="split"):
+        generate_examples("nope", 3)
+    with pytest.raises(ValueError, match="n:"):
+        generate_examples(SPLIT, -1)
+
+
+def test_negative_texts_are_deterministic_and_out_of_domain(examples):
+    neg = negative_texts(examples, 30, seed=2)
+    assert neg == negative_texts(examples, 30, seed=2) and len(neg) == 30
+    swapped = neg[0::3]
+    foreign = set(parser_data._FOREIGN_OBJECTS)
+    assert all(any(w in t.lower() for w in foreign) for t in swapped)
+    phrases = {p for ps in VOCABULARY.values() for p in ps}
+    assert all(t.strip() for t in neg)
+    assert not any(t.lower() in phrases for t in neg)
+
+
+# --- the human set: hand-written entries in its format ------------------------------------
+
+HEAT = {"task_type": "pick_heat_then_place_in_recep",
+        "action_sequence": "1. GotoLocation(diningtable), 2. PickupObject(egg), "
+                           "3. GotoLocation(microwave), 4. HeatObject(egg), "
+                           "5. GotoLocation(fridge), 6. PutObject(egg,fridge), 7. Done.",
+        "human_instructions": ["warm an egg and keep it cold", " "],
+        "refined": "Heat an egg then put it in the fridge.", "paraphrases": ["egg warmed, fridge"]}
+SLICED_MOVABLE = {
+    "task_type": "pick_and_place_with_movable_recep",
+    "action_sequence": "1. GotoLocation(countertop), 2. PickupObject(knife), "
+                       "3. SliceObject(tomato), 4. GotoLocation(countertop), "
+                       "5. PutObject(knife,countertop), 6. PickupObject(tomato), "
+                       "7. GotoLocation(bowl), 8. PutObject(tomato,bowl), "
+                       "9. PickupObject(bowl), 10. GotoLocation(diningtable), "
+                       "11. PutObject(bowl,diningtable), 12. Done.",
+    "human_instructions": ["tomato pieces in a bowl on the table"], "refined": "",
+    "paraphrases": []}
+UNKNOWN = {"task_type": "pick_and_place_simple",
+           "action_sequence": "1. GotoLocation(sofa), 2. PickupObject(remotecontrol), "
+                              "3. GotoLocation(armchair), 4. PutObject(remotecontrol,armchair)",
+           "human_instructions": ["remote to the chair"], "refined": "x", "paraphrases": []}
+
+
+def test_human_task_maps_alfred_names_to_catalog_classes():
+    assert human_task(HEAT) == {"task_type": "pick_heat_then_place_in_recep",
+                                "object_target": "Egg", "parent_target": "Fridge",
+                                "mrecep_target": None, "toggle_target": None,
+                                "object_sliced": False}
+    assert human_task(SLICED_MOVABLE) == {
+        "task_type": "pick_and_place_with_movable_recep", "object_target": "Tomato",
+        "parent_target": "DiningTable", "mrecep_target": "Bowl", "toggle_target": None,
+        "object_sliced": True}
+    with pytest.raises(ValueError, match="remotecontrol"):
+        human_task(UNKNOWN)
+    with pytest.raises(ValueError, match="entry"):
+        human_task({"task_type": "x"})
+
+
+def test_load_human_set_counts_skips_and_sources(tmp_path):
+    path = tmp_path / "human.json"
+    path.write_text(json.dumps([HEAT, UNKNOWN, SLICED_MOVABLE]))
+    examples, skipped = load_human_set(path)
+    assert sum(skipped.values()) == 1 and "remotecontrol" in next(iter(skipped))
+    assert Counter(e["source"] for e in examples) == {"human": 2, "refined": 1,
+                                                      "paraphrase": 1}
+    assert {e["entry"] for e in examples} == {0, 2}
+    assert task_key(examples[0]["task"])[1] == "Egg"
+    with pytest.raises(FileNotFoundError):
+        load_human_set(tmp_path / "missing.json")
+
+
+def test_check_examples_names_the_bad_one(examples):
+    assert check_examples(examples) is examples
+    bad = examples[:2] + [{"text": "", "task": examples[0]["task"]}]
+    with pytest.raises(ValueError, match=r"examples\[2\]"):
+        check_examples(bad)
+    wrong = [{"text": "put it", "task": {**examples[0]["task"], "object_target": "Laptop"}}]
+    with pytest.raises(ValueError, match=r"examples\[0\].task.object_target"):
+        check_examples(wrong)

@@ -1,0 +1,73 @@
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from ecl_agent.concepts import train_concepts, vocabulary
+from ecl_agent.proposals import train_proposals
+from ecl_sim import dataset as ds
+from tests.ecl_agent.test_concepts import synthetic_set
+from tests.ecl_agent.test_proposals import synthetic_frame, tiny_cache
+from tools import evaluate_perception
+
+torch.set_num_threads(1)
+KEYS = ("grounding_acc", "grounding_acc_small", "grounding_acc_large", "depth_absrel",
+        "depth_rmse", "depth_delta1", "sigma_error_spearman")
+
+
+def write_split(root, split="test_unseen", n_traj=2, n_frames=3):
+    split_dir = root / split
+    for t in range(n_traj):
+        frames = [synthetic_frame(10 * t + i) for i in range(n_frames)]
+        traj_data = {
+            "task_id": f"t{t}", "task_type": "pick_and_place_simple", "pddl_params": {},
+            "scene": {}, "turk_annotations": {"anns": [{"task_desc": "", "high_descs": []}]},
+            "plan": {"high_pddl": [], "low_actions": []}, "frames": n_frames,
+            "images": [{"low_idx": i, "high_idx": 0} for i in range(n_frames)],
+            "image_size": {"height": 64, "width": 64},
+            "instance_table": {"1": ["Apple_0", "Apple"], "2": ["Fridge_0", "Fridge"],
+                               "3": ["Mug_0", "Mug"]}}
+        tmp, entry = ds.write_trajectory(
+            split_dir, traj_data,
+            [(rgb, np.ones((64, 64), np.float32), inst) for rgb, inst in frames],
+            {"pose": [[0, 0, 0, 0]] * n_frames})
+        ds.commit_trajectory(tmp, entry)
+
+
+@pytest.fixture()
+def tiny_models(tmp_path):
+    models = tmp_path / "models"
+    train_proposals(None, models / "proposals", steps=2, batch_size=2, progress=False,
+                    cache=tiny_cache())
+    _, cache, samples = synthetic_set(vocabulary()[:4], n_frames=8)
+    train_concepts(None, models / "concepts", proposals_dir=None, variant="learned", steps=2,
+                   batch_size=4, progress=False, samples=samples, cache=cache)
+    return models
+
+
+def test_json_keys_tables_and_png(tmp_path, tiny_models, capsys):
+    write_split(tmp_path / "data")
+    out = tmp_path / "eval"
+    assert evaluate_perception.main(["--models", str(tiny_models), "--data",
+                                     str(tmp_path / "data"), "--json", "--out", str(out)]) == 0
+    result = json.loads(capsys.readouterr().out)
+    for k in KEYS:
+        assert k in result
+    assert 0.0 <= result["grounding_acc"] <= 1.0
+    assert result["oracle_grounding_acc"] is not None and result["frames"] == 6
+    assert result["depth_absrel"] is None and any("depth" in n for n in result["notes"])
+    assert (out / "confusion_predicted.png").read_bytes()[:4] == b"\x89PNG"
+    assert (out / "confusion_oracle.png").exists()
+    assert "### large objects" in (out / "grounding.md").read_text()
+    assert json.loads((out / "perception.json").read_text())["split"] == "test_unseen"
+
+
+def test_missing_models_give_nulls_with_notes(tmp_path, capsys):
+    write_split(tmp_path / "data", n_traj=1, n_frames=1)
+    (tmp_path / "empty").mkdir()
+    evaluate_perception.main(["--models", str(tmp_path / "empty"), "--data",
+                              str(tmp_path / "data"), "--json"])
+    result = json.loads(capsys.readouterr().out)
+    assert all(result[k] is None for k in KEYS)
+    assert len(result["notes"]) == 2

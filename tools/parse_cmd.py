@@ -1,0 +1,259 @@
+"""Command-line glue for the instruction parser (:mod:`ecl_agent.parser`).
+
+Subcommands (``python -m tools.parse_cmd <cmd> ...``; the ``ecl`` CLI wires the same
+``add_*_arguments`` / ``run_*`` pairs as ``ecl train parser``, ``ecl parse``,
+``ecl bench parser`` and ``ecl eval parser``):
+
+* ``train --out RUN_DIR [--data DIR] [--steps N]``: fine-tune and save
+  ``RUN_DIR/parser.pt`` (resumes from it). ``--data`` is accepted for symmetry with the
+  other trainers and ignored: the parser trains on grammar-generated instructions for
+  train-split scene tasks, not on demonstrations.
+* ``parse --model RUN_DIR "text"``: print the parse as JSON.
+  ``parse --model RUN_DIR --jsonl IN --out OUT``: one ``{"instruction": str}`` object
+  per input line (blank lines are skipped); one result per line out, with
+  ``instruction`` and the parse keys. The whole input is checked first: a malformed
+  line is an error naming ``IN:<line number>`` and nothing is written.
+* ``bench --model RUN_DIR``: milliseconds per instruction, one at a time and batched,
+  with their ratio, measured in the same run.
+* ``eval --model RUN_DIR``: exact match on generated held-out test_unseen phrasings and
+  on the human ALFRED set (crowd instructions, refined, paraphrases), with skip counts.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+
+def _print_json(obj) -> None:
+    print(json.dumps(obj, indent=1, sort_keys=True))
+
+
+def _threads() -> None:
+    import torch
+    torch.set_num_threads(int(os.environ.get("ECL_THREADS", "1")))
+
+
+# --- train --------------------------------------------------------------------------------
+
+def add_train_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--data", default=None,
+                   help="accepted and ignored: the parser trains on generated instructions")
+    p.add_argument("--out", required=True, help="run directory (parser.pt, cache/)")
+    p.add_argument("--steps", type=int, default=450)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--examples", type=int, default=None,
+                   help="generated training instructions (default 20000)")
+    p.add_argument("--train-layers", type=int, default=2)
+    p.add_argument("--mask-rate", type=float, default=0.15,
+                   help="share of word pieces masked in training (augmentation)")
+    p.add_argument("--batch-size", type=int, default=32)
+    p.add_argument("--no-progress", action="store_true")
+
+
+def run_train(args) -> dict:
+    from ecl_agent.parser import train_parser
+    from ecl_agent.parser_data import cached_examples
+    _threads()
+    examples = None
+    if args.examples is not None:
+        examples = cached_examples(Path(args.out) / "cache", "train", args.examples,
+                                   progress=not args.no_progress)
+    summary = train_parser(args.out, examples=examples, steps=args.steps, seed=args.seed,
+                           progress=not args.no_progress, train_layers=args.train_layers,
+                           batch_size=args.batch_size, mask_rate=args.mask_rate)
+    _print_json(summary)
+    return summary
+
+
+# --- parse --------------------------------------------------------------------------------
+
+def add_parse_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--model", required=True, help="run directory holding parser.pt")
+    p.add_argument("text", nargs="?", help="one instruction")
+    p.add_argument("--jsonl", help='input file, one {"instruction": "..."} per line')
+    p.add_argument("--out", help="output .jsonl (with --jsonl)")
+    p.add_argument("--knife", default="Knife", help="knife class for sliced programs")
+
+
+def read_instructions(path: str | Path) -> list[str]:
+    """The instructions of a jsonl file; ValueError names ``path:line`` of a bad line."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"--jsonl: no such file {path}")
+    out = []
+    for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            record = json.loads(line)
+        except json.JSONDecodeError as e:
+            raise ValueError(f"{path}:{n}: not JSON ({e.msg})") from None
+        text = record.get("instruction") if isinstance(record, dict) else None
+        if not isinstance(text, str) or not text.strip():
+            raise ValueError(f'{path}:{n}: expected {{"instruction": "<non-empty text>"}}')
+        out.append(text)
+    return out
+
+
+def write_jsonl(path: str | Path, records: list[dict]) -> Path:
+    """Write one JSON object per line, atomically (temporary file renamed into place)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.writelines(json.dumps(r, ensure_ascii=False) + "\n" for r in records)
+    os.replace(tmp, path)
+    return path
+
+
+def run_parse(args) -> dict | list:
+    from ecl_agent.parser import ParserModel
+    _threads()
+    if (args.text is None) == (args.jsonl is None):
+        raise ValueError("parse: give either one instruction or --jsonl IN --out OUT")
+    if args.jsonl and not args.out:
+        raise ValueError("parse: --jsonl needs --out")
+    texts = read_instructions(args.jsonl) if args.jsonl else [args.text]
+    if not args.jsonl and not args.text.strip():
+        raise ValueError("parse: empty instruction")
+    model = ParserModel.load(args.model)
+    results = model.parse_batch(texts, knife=args.knife) if texts else []
+    if not args.jsonl:
+        _print_json(results[0])
+        return results[0]
+    write_jsonl(args.out, [{"instruction": t, **r} for t, r in zip(texts, results)])
+    summary = {"in": args.jsonl, "out": args.out, "instructions": len(texts)}
+    _print_json(summary)
+    return summary
+
+
+# --- bench --------------------------------------------------------------------------------
+
+def add_bench_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--model", required=True)
+    p.add_argument("--n", type=int, default=256, help="instructions to time batched")
+    p.add_argument("--single", type=int, default=64, help="instructions to time one by one")
+    p.add_argument("--batch-size", type=int, default=32)
+    p.add_argument("--json", action="store_true")
+
+
+def held_out_examples(model_dir: str | Path, n: int) -> list[dict]:
+    """``n`` generated test_unseen examples, cached in ``<model_dir>/cache``."""
+    from ecl_agent.parser_data import cached_examples
+    return cached_examples(Path(model_dir) / "cache", "test_unseen", n)
+
+
+def run_bench(args) -> dict:
+    import torch
+
+    from ecl_agent.parser import ParserModel
+    _threads()
+    model = ParserModel.load(args.model)
+    texts = [e["text"] for e in held_out_examples(args.model, max(args.n, args.single))]
+    singles, batch = texts[:args.single], texts[:args.n]
+    model.parse_batch(texts[:args.batch_size], batch_size=args.batch_size)  # warm-up
+    t = time.perf_counter()
+    for text in singles:
+        model.parse(text)
+    single = (time.perf_counter() - t) * 1000 / len(singles)
+    t = time.perf_counter()
+    model.parse_batch(batch, batch_size=args.batch_size)
+    batched = (time.perf_counter() - t) * 1000 / len(batch)
+    result = {"single_ms": round(single, 2), "batched_ms": round(batched, 2),
+              "batch_size": args.batch_size,
+              "ratio_single_over_batched": round(single / batched, 2),
+              "threads": torch.get_num_threads(), "n_single": len(singles), "n_batched": len(batch)}
+    if args.json:
+        _print_json(result)
+    else:
+        print(f"parser latency on CPU ({result['threads']} thread(s)): "
+              f"single {single:.2f} ms/instruction, batched (x{args.batch_size}) "
+              f"{batched:.2f} ms/instruction, single/batched = {single / batched:.2f}x")
+    return result
+
+
+# --- eval ---------------------------------------------------------------------------------
+
+def add_eval_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--model", required=True)
+    p.add_argument("--heldout", type=int, default=2000,
+                   help="generated test_unseen instructions")
+    p.add_argument("--human", default=None, help="human set JSON (default: the shared one)")
+    p.add_argument("--report", default=None, help="write the full report (failures) here")
+    p.add_argument("--json", action="store_true")
+
+
+def _summary(result: dict) -> dict:
+    return {k: v for k, v in result.items() if k != "failures"}
+
+
+def run_eval(args) -> dict:
+    from ecl_agent.parser import ParserModel, evaluate
+    from ecl_agent.parser_data import HUMAN_SOURCES, load_human_set
+    from ecl_sim.language_coverage import human_set_path
+    _threads()
+    model = ParserModel.load(args.model)
+    heldout = held_out_examples(args.model, args.heldout)
+    report = {"heldout_test_unseen": evaluate(model, heldout)}
+    human_path = Path(args.human) if args.human else human_set_path()
+    if human_path.is_file():
+        examples, skipped = load_human_set(human_path)
+        report["human_skipped_tasks"] = sum(skipped.values())
+        report["human_skip_reasons"] = dict(skipped.most_common())
+        report["human_tasks"] = len({e["entry"] for e in examples})
+        for src in HUMAN_SOURCES:
+            subset = [e for e in examples if e["source"] == src]
+            if subset:
+                report[f"human_{src}"] = evaluate(model, subset, max_failures=10_000)
+    if args.report:
+        Path(args.report).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.report).write_text(json.dumps(report, indent=1))
+    brief = {k: (_summary(v) if isinstance(v, dict) and "failures" in v else v)
+             for k, v in report.items()}
+    if args.json:
+        _print_json(brief)
+    else:
+        for k, v in brief.items():
+            if isinstance(v, dict) and "exact_match" in v:
+                print(f"{k:24s} n={v['n']:5d}  exact match {v['exact_match']:.4f}  "
+                      f"(up to lamp/knife/towel ambiguity {v['exact_match_lenient']:.4f})")
+        if "human_tasks" in brief:
+            print(f"human set: {brief['human_tasks']} tasks used, "
+                  f"{brief['human_skipped_tasks']} skipped (classes or rules the catalog lacks)")
+    return report
+
+
+# --- entry point --------------------------------------------------------------------------
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m tools.parse_cmd",
+                                 description="ECL instruction parser")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    for name, add, run in (("train", add_train_arguments, run_train),
+                           ("parse", add_parse_arguments, run_parse),
+                           ("bench", add_bench_arguments, run_bench),
+                           ("eval", add_eval_arguments, run_eval)):
+        p = sub.add_parser(name)
+        add(p)
+        p.set_defaults(func=run)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    from ecl_agent.checkpoint import CheckpointError
+    args = build_parser().parse_args(argv)
+    try:
+        args.func(args)
+    except (ValueError, FileNotFoundError, CheckpointError) as e:
+        print(f"parse_cmd: error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,64 @@
+"""``ecl train depth``: train the monocular depth network (self-supervised or supervised).
+
+Example::
+
+    python -m tools.train_depth --data runs/data/d160 --out runs/models/depth
+    python -m tools.train_depth --data runs/data/d160 --out runs/models/depth_supervised --supervised
+
+Rerunning with the same ``--out`` resumes from its checkpoint. Prints the final losses
+and (unless ``--no-eval``) the test_unseen depth metrics and the 1-thread inference time
+at 300x300, as JSON (also written to ``<out>/eval.json``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--data", type=Path, required=True, help="dataset root (e.g. runs/data/d160)")
+    p.add_argument("--out", type=Path, required=True, help="run directory (holds depth.pt)")
+    p.add_argument("--supervised", action="store_true", help="train on ground-truth depth")
+    p.add_argument("--steps", type=int, default=None, help="optimiser steps (default 400)")
+    p.add_argument("--batch-size", type=int, default=None, help="batch size (default 6)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--split", default="train", help="split to train on")
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
+    p.add_argument("--eval-split", default="test_unseen", help="split to evaluate on afterwards")
+    p.add_argument("--eval-frames", type=int, default=300, help="frames to evaluate on")
+    p.add_argument("--no-eval", action="store_true", help="skip evaluation and timing")
+    p.add_argument("--bench-repeats", type=int, default=50,
+                   help="predict() calls timed at 300x300 after training")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args) -> dict:
+    import torch
+    from ecl_agent.depth import DepthModel, evaluate_depth, time_inference, train_depth
+    torch.set_num_threads(args.threads)
+    result = {"train": train_depth(args.data, args.out, supervised=args.supervised,
+                                   steps=args.steps, batch_size=args.batch_size, seed=args.seed,
+                                   progress=not args.no_progress, split=args.split)}
+    if not args.no_eval:
+        model = DepthModel.load(args.out)
+        result["eval"] = evaluate_depth(model, args.data, args.eval_split, args.eval_frames)
+        result["eval"]["split"] = args.eval_split
+        torch.set_num_threads(1)
+        result["inference"] = time_inference(model, 300, 300, repeats=args.bench_repeats)
+        (Path(args.out) / "eval.json").write_text(json.dumps(result, indent=1, sort_keys=True))
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m tools.train_depth", description=__doc__.split("\n")[0])
+    add_arguments(p)
+    args = p.parse_args(argv)
+    print(json.dumps(run(args), indent=1, sort_keys=True))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,76 @@
+"""CLI glue for training the perception models (``ecl train proposals|concepts``).
+
+    python -m tools.train_perception proposals --data runs/data/d160 --out runs/models/proposals
+    python -m tools.train_perception concepts --data runs/data/d160 \\
+        --proposals-dir runs/models/proposals --out runs/models/concepts
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def add_proposals_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    p.add_argument("--data", required=True, help="dataset root (holds the train split)")
+    p.add_argument("--out", required=True, help="run directory (proposals.pt; resumes)")
+    p.add_argument("--steps", type=int, default=1500, help="optimisation steps")
+    p.add_argument("--batch-size", type=int, default=16, help="frames per step")
+    p.add_argument("--seed", type=int, default=0, help="random seed (batches, init)")
+    p.add_argument("--max-frames", type=int, default=8000,
+                   help="frames decoded into memory (evenly spread)")
+    p.add_argument("--frame-stride", type=int, default=2, help="use every n-th frame")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    return p
+
+
+def run_proposals(args) -> dict:
+    import torch
+    from ecl_agent.proposals import train_proposals
+    torch.set_num_threads(1)
+    return train_proposals(args.data, args.out, steps=args.steps, batch_size=args.batch_size,
+                           seed=args.seed, progress=not args.no_progress,
+                           max_frames=args.max_frames, frame_stride=args.frame_stride)
+
+
+def add_concepts_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    p.add_argument("--data", required=True, help="dataset root (holds the train split)")
+    p.add_argument("--out", required=True, help="run directory (concepts.pt; resumes)")
+    p.add_argument("--proposals-dir", required=True, help="trained proposal run directory")
+    p.add_argument("--variant", choices=["words", "learned"], default="words",
+                   help="targets: language-model word embeddings or learned encodings")
+    p.add_argument("--proposals", choices=["predicted", "oracle"], default="predicted",
+                   help="train on the network's proposals or ground-truth instance masks")
+    p.add_argument("--language-model", default="all-MiniLM-L6-v2",
+                   help="encoder name for the word embeddings (e.g. bert-base-uncased)")
+    p.add_argument("--steps", type=int, default=4000, help="optimisation steps")
+    p.add_argument("--seed", type=int, default=0, help="random seed")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    return p
+
+
+def run_concepts(args) -> dict:
+    import torch
+    from ecl_agent.concepts import train_concepts
+    torch.set_num_threads(1)
+    return train_concepts(args.data, args.out, proposals_dir=args.proposals_dir,
+                          variant=args.variant, proposals=args.proposals, steps=args.steps,
+                          seed=args.seed, progress=not args.no_progress,
+                          language_model=args.language_model)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m tools.train_perception",
+                                     description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="model", required=True)
+    add_proposals_arguments(sub.add_parser("proposals", help="class-agnostic proposals"))
+    add_concepts_arguments(sub.add_parser("concepts", help="the concept learner"))
+    args = parser.parse_args(argv)
+    summary = run_proposals(args) if args.model == "proposals" else run_concepts(args)
+    print(json.dumps(summary, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
