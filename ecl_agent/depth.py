@@ -42,7 +42,7 @@ from ecl_agent import checkpoint
 from ecl_agent.depth_net import DepthNet, NetConfig, disp_to_depth
 from ecl_agent.photometric import (edge_aware_smoothness, min_reprojection,
                                    reprojection_errors, uncertainty_nll)
-from ecl_agent.warping import inverse_warp, scale_intrinsics
+from ecl_agent.warping import inverse_warp
 
 CHECKPOINT = "depth"  # the run directory holds depth.pt
 MAX_EVAL_DEPTH = 10.0  # metres; pixels beyond are left out of the metrics
