@@ -19,11 +19,10 @@ embeddings of the words (``variant="words"``; D = 384 for MiniLM) or one free un
 vector per concept (``variant="learned"``, the paper's ablation; a uniformity term keeps
 the vectors apart so they cannot collapse).
 
-Added to the paper's recipe (same supervision): a warm-up with uniform soft matching
-(every proposal of a frame regresses to the mean of the frame's words, i.e. the
-co-occurrence statistics; hard matching from a collapsed start is close to random),
-class-balanced sampling of frames (inverse word frequency), LayerNorm on the input
-features, dropout.
+Added to the paper's recipe (same supervision): class-balanced sampling of frames
+(inverse word frequency), LayerNorm on the input features, dropout, and an optional
+warm-up with uniform soft matching (``warmup`` > 0: every proposal of a frame regresses
+to the mean of the frame's words; off by default: it did not help in a short trial).
 
 Inference (:class:`ConceptModel`): distances ``d_c`` from a projected proposal to each
 concept's target vector; class = nearest; probabilities = softmax over classes of
@@ -246,8 +245,8 @@ def cooccurrence_mse(pred: torch.Tensor, valid, targets: torch.Tensor, words, wo
 
 def train_concepts(data, out, *, proposals_dir, variant: str = "words",
                    proposals: str = "predicted", steps: int = 4000, seed: int = 0,
-                   progress: bool = True, batch_size: int = 32, lr: float = 1e-3,
-                   warmup: float = 0.25,
+                   progress: bool = True, batch_size: int = 32, lr: float = 5e-4,
+                   warmup: float = 0.0,
                    checkpoint_every: int = 250, language_model: str = "all-MiniLM-L6-v2",
                    split: str = "train", samples: list | None = None,
                    cache: dict | None = None) -> dict:

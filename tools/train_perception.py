@@ -44,7 +44,10 @@ def add_concepts_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParse
                    help="train on the network's proposals or ground-truth instance masks")
     p.add_argument("--language-model", default="all-MiniLM-L6-v2",
                    help="encoder name for the word embeddings (e.g. bert-base-uncased)")
-    p.add_argument("--steps", type=int, default=4000, help="optimisation steps")
+    p.add_argument("--steps", type=int, default=1500, help="optimisation steps")
+    p.add_argument("--lr", type=float, default=5e-4, help="AdamW learning rate")
+    p.add_argument("--warmup", type=float, default=0.0,
+                   help="fraction of steps with uniform soft matching before Hungarian")
     p.add_argument("--seed", type=int, default=0, help="random seed")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     return p
@@ -57,7 +60,8 @@ def run_concepts(args) -> dict:
     return train_concepts(args.data, args.out, proposals_dir=args.proposals_dir,
                           variant=args.variant, proposals=args.proposals, steps=args.steps,
                           seed=args.seed, progress=not args.no_progress,
-                          language_model=args.language_model)
+                          language_model=args.language_model, lr=args.lr,
+                          warmup=args.warmup)
 
 
 def main(argv=None) -> int:
