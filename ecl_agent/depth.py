@@ -15,10 +15,9 @@ Supervised (``supervised=True``, "ECL w. depth"): the dataset's depth supervises
 What ``sigma`` is (:meth:`DepthModel.predict`): a per-pixel depth uncertainty in
 metres. Supervised, ``s`` is the Laplace scale of the log-depth error, so sigma =
 ``depth * exp(s)`` (first-order: d(depth) = depth * d(log depth)). Self-supervised, ``s``
-is the scale of the photometric residual; it is mapped to metres the same way,
-``sigma = depth * exp(s)`` (a residual of exp(s) in intensity units treated as a
-relative depth error), which keeps both its ranking within an image and the growth of
-metric error with distance.
+is the scale of the photometric residual (intensity units), propagated to depth to
+first order through the image gradient and the MoveAhead parallax
+(:func:`photometric_to_depth_sigma`): ``d^2 exp(s) / (f b (|grad I| + 0.01))``.
 
 The network works at ``DepthConfig.height x width`` (128 x 128 by default);
 :class:`DepthModel` resizes any input to it and resizes depth and sigma back.
@@ -92,6 +91,7 @@ class DepthConfig:
     def from_dict(cls, d: dict) -> "DepthConfig":
         d = dict(d)
         net = {k: tuple(v) if isinstance(v, list) else v for k, v in d.pop("net").items()}
+        net.setdefault("norm", False)  # checkpoints from before the BatchNorm blocks
         return cls(net=NetConfig(**net), **d)
 
 
@@ -347,6 +347,37 @@ def train_depth(data: Path, out: Path, *, supervised: bool = False, steps: int |
 # Inference
 # --------------------------------------------------------------------------------------
 
+GRADIENT_FLOOR = 0.01  # intensity / pixel: keeps sigma finite on textureless pixels
+
+
+def image_gradient(rgb: torch.Tensor) -> torch.Tensor:
+    """|grad I| [B, 1, H, W] (intensity per pixel) of the grey level of ``rgb`` [B, 3, H, W]
+    in [0, 1], by central differences after a 3x3 box blur."""
+    grey = F.avg_pool2d(F.pad(rgb.mean(1, keepdim=True), (1, 1, 1, 1), mode="replicate"), 3, 1)
+    g = F.pad(grey, (1, 1, 1, 1), mode="replicate")
+    gx = (g[..., 1:-1, 2:] - g[..., 1:-1, :-2]) / 2
+    gy = (g[..., 2:, 1:-1] - g[..., :-2, 1:-1]) / 2
+    return torch.sqrt(gx * gx + gy * gy)
+
+
+def photometric_to_depth_sigma(depth: torch.Tensor, log_sigma: torch.Tensor,
+                               rgb: torch.Tensor) -> torch.Tensor:
+    """Depth uncertainty (m) from the photometric sigma, by first-order propagation.
+
+    A depth error dd moves a pixel's reprojection by about ``f * b * dd / d^2`` pixels
+    (focal length f px at this resolution, baseline b = one MoveAhead), which changes
+    its intensity by ``|grad I|`` per pixel; so a photometric residual scale sigma_I
+    means ``sigma_d = d^2 * sigma_I / (f * b * (|grad I| + floor))``: large far away,
+    on textureless pixels and where the warp residual is large. All [B, 1, H, W].
+    """
+    from ecl_sim.actions import MOVE_STEP
+    from ecl_sim.camera import intrinsics
+    h, w = depth.shape[-2:]
+    f = float(intrinsics(w, h)[0, 0])
+    grad = image_gradient(rgb) + GRADIENT_FLOOR
+    return depth * depth * torch.exp(log_sigma) / (f * MOVE_STEP * grad)
+
+
 class DepthModel:
     """A trained depth network behind a numpy interface (any input size).
 
@@ -384,7 +415,11 @@ class DepthModel:
         x = torch.from_numpy(small).permute(0, 3, 1, 2).float().div_(255.0)
         out = self.net(x)
         depth = disp_to_depth(out["disp"][0])
-        sigma = depth * torch.exp(out["log_sigma"][0])
+        depth = F.interpolate(depth, size=x.shape[-2:], mode="bilinear", align_corners=False)
+        log_sigma = F.interpolate(out["log_sigma"][0], size=x.shape[-2:], mode="bilinear",
+                                  align_corners=False)
+        sigma = (depth * torch.exp(log_sigma) if self.cfg.supervised
+                 else photometric_to_depth_sigma(depth, log_sigma, x))
         maps = torch.cat([depth, sigma], 1)
         maps = F.interpolate(maps, size=(h, w), mode="bilinear", align_corners=False)
         maps = maps.numpy().astype(np.float32)

@@ -36,6 +36,9 @@ class NetConfig:
     """Channels of the five stride-2 encoder stages."""
     decoder: tuple[int, ...] = (64, 48, 24, 16)
     """Channels of the decoder levels, coarse to fine (1/16 .. 1/2 resolution)."""
+    norm: bool = True
+    """Conv + BatchNorm + ReLU (zero padding) blocks; False: conv + ELU (reflect padding),
+    which on 6 frames fits 10x slower (log-depth L1 0.29 vs 0.02 after 40 Adam steps)."""
     scales: int = 3
     """Output scales, finest first (1 .. len(decoder))."""
     min_depth: float = 0.1
@@ -60,7 +63,10 @@ class NetConfig:
                              f"{self.min_depth}, {self.init_depth}, {self.max_depth}")
 
 
-def conv(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
+def conv(cin: int, cout: int, stride: int = 1, norm: bool = True) -> nn.Sequential:
+    if norm:
+        return nn.Sequential(nn.Conv2d(cin, cout, 3, stride, 1, bias=False),
+                             nn.BatchNorm2d(cout), nn.ReLU(inplace=True))
     return nn.Sequential(nn.Conv2d(cin, cout, 3, stride, 1, padding_mode="reflect"),
                          nn.ELU(inplace=True))
 
@@ -71,14 +77,14 @@ class DepthNet(nn.Module):
         self.cfg = cfg
         enc, cin = [], 3
         for c in cfg.encoder:
-            enc.append(nn.Sequential(conv(cin, c, 2), conv(c, c)))
+            enc.append(nn.Sequential(conv(cin, c, 2, cfg.norm), conv(c, c, 1, cfg.norm)))
             cin = c
         self.encoder = nn.ModuleList(enc)
         skips = list(cfg.encoder[:-1])[::-1]  # 1/16 .. 1/2 resolution
         dec, up = [], []
         for c, skip in zip(cfg.decoder, skips):
-            up.append(conv(cin, c))
-            dec.append(conv(c + skip, c))
+            up.append(conv(cin, c, 1, cfg.norm))
+            dec.append(conv(c + skip, c, 1, cfg.norm))
             cin = c
         self.up, self.decoder = nn.ModuleList(up), nn.ModuleList(dec)
         n = len(cfg.decoder)

@@ -177,3 +177,16 @@ def test_evaluate_depth_and_cli(synthetic_root, tmp_path):
     assert result["inference"]["size"] == [300, 300]
     direct = evaluate_depth(DepthModel.load(tmp_path), synthetic_root, "train", max_frames=5)
     assert direct["depth_absrel"] == pytest.approx(ev["depth_absrel"])
+
+
+def test_photometric_sigma_grows_with_depth_and_shrinks_with_texture():
+    from ecl_agent.depth import photometric_to_depth_sigma
+    rgb = torch.zeros(1, 3, 32, 64)
+    rgb[..., 32:] = torch.rand(1, 3, 32, 32, generator=torch.Generator().manual_seed(0))
+    log_sigma = torch.full((1, 1, 32, 64), -3.0)
+    near = photometric_to_depth_sigma(torch.full((1, 1, 32, 64), 1.0), log_sigma, rgb)
+    far = photometric_to_depth_sigma(torch.full((1, 1, 32, 64), 2.0), log_sigma, rgb)
+    assert torch.allclose(far, 4 * near)  # d^2
+    assert near[..., 4:-4, 4:28].mean() > 3 * near[..., 4:-4, 36:60].mean()  # flat vs textured
+    assert torch.allclose(photometric_to_depth_sigma(torch.ones(1, 1, 32, 64), log_sigma + 1, rgb),
+                          near * np.e)
