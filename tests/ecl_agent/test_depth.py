@@ -17,15 +17,6 @@ TINY_NET = NetConfig(encoder=(8, 8, 16, 16, 16), decoder=(16, 16, 8, 8))
 TINY = DepthConfig(height=64, width=64, net=TINY_NET, steps=4, batch_size=2, checkpoint_every=2)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """One torch thread: on a shared machine extra threads spin instead of working."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 @pytest.fixture(scope="module")
 def synthetic_root(tmp_path_factory):
     """Two synthetic trajectories in the real on-disk format (noise frames, real poses)."""

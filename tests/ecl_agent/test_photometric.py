@@ -11,15 +11,6 @@ from ecl_agent.photometric import (dssim, edge_aware_smoothness,
                                    uncertainty_nll)
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """One torch thread: on a shared machine extra threads spin instead of working."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 def test_dssim_zero_for_equal_and_positive_for_different():
     g = torch.Generator().manual_seed(0)
     x = torch.rand(2, 3, 16, 16, generator=g)

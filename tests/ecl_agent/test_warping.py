@@ -13,15 +13,6 @@ from ecl_sim.torch_dataset import relative_pose
 SIZE = 96
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_thread():
-    """One torch thread: on a shared machine extra threads spin instead of working."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
-
-
 def _pose(agent: dict) -> list[float]:
     return [agent["x"], agent["y"], agent["yaw"], agent["horizon"]]
 
