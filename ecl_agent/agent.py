@@ -21,7 +21,7 @@ from ecl_agent.pose import PoseTracker
 from ecl_agent.search_prior import frontier_goal
 from ecl_agent.semantic_map import MapConfig, SemanticMap
 from ecl_sim.agent import EpisodeStart
-from ecl_sim.camera import camera_to_world, intrinsics
+from ecl_sim.camera import camera_to_world, pixel_rays
 
 
 HELD_RANGE = 0.65  # metres: while holding, nearer pixels are the held object
@@ -43,7 +43,7 @@ class ECLAgent:
     def reset(self, start: EpisodeStart) -> None:
         self.tracker = PoseTracker(horizon_deg=start.horizon)
         self.map = SemanticMap(len(CLASSES), MapConfig(fusion=self.fusion), class_names=CLASSES)
-        self.K = intrinsics(start.width, start.height, start.fov_deg)
+        self.rays = pixel_rays(start.width, start.height, start.fov_deg)
         self.percept = None
         self.last_success = True
         self.nav_goal = None
@@ -119,10 +119,9 @@ class ECLAgent:
         if not len(ys):
             return None
         k = np.argsort(d[ys, xs])[len(ys) // 2]
-        u, v, z = xs[k] + 0.5, ys[k] + 0.5, d[ys[k], xs[k]]
-        cam = np.array([(u - self.K[0, 2]) / self.K[0, 0] * z,
-                        (v - self.K[1, 2]) / self.K[1, 1] * z, z, 1.0])
-        return (camera_to_world(self.tracker.camera_pose()) @ cam)[:3]
+        cam = self.rays[ys[k], xs[k]] * d[ys[k], xs[k]]
+        T = camera_to_world(self.tracker.camera_pose())
+        return T[:3, :3] @ cam + T[:3, 3]
 
     # --- recordings -----------------------------------------------------------------------
     def debug_layers(self) -> dict:

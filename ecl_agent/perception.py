@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ecl_sim.camera import intrinsics
+from ecl_sim.camera import pixel_rays
 from ecl_sim.catalog import CATALOG
 
 CLASSES: tuple[str, ...] = tuple(CATALOG)
@@ -63,10 +63,7 @@ class Percept:
         """float32 [H, W]: Euclidean distance (m) from the camera to each pixel's point."""
         if getattr(self, "_ranges", None) is None:
             h, w = self.depth.shape
-            K = intrinsics(w, h)
-            u = (np.arange(w) + 0.5 - K[0, 2]) / K[0, 0]
-            v = (np.arange(h) + 0.5 - K[1, 2]) / K[1, 1]
-            scale = np.sqrt(1.0 + u[None, :] ** 2 + v[:, None] ** 2)
+            scale = np.linalg.norm(pixel_rays(w, h), axis=-1)
             self._ranges = (self.depth * scale).astype(np.float32)
         return self._ranges
 

@@ -39,7 +39,7 @@ from scipy import ndimage
 
 from ecl_agent import fusion
 from ecl_sim.actions import MOVE_STEP
-from ecl_sim.camera import CameraPose, camera_to_world, intrinsics
+from ecl_sim.camera import CameraPose, camera_to_world, pixel_rays
 from ecl_sim.catalog import CATALOG
 from ecl_sim.navgrid import AGENT_HEIGHT
 
@@ -223,10 +223,7 @@ class SemanticMap:
         key = (h, w, self.config.stride)
         if key not in self._rays:
             s = self.config.stride
-            K = intrinsics(w, h)
-            v, u = np.mgrid[s // 2:h:s, s // 2:w:s]
-            rays = np.stack([(u + 0.5 - K[0, 2]) / K[0, 0], (v + 0.5 - K[1, 2]) / K[1, 1],
-                             np.ones(u.shape)], axis=-1)
+            rays = pixel_rays(w, h)[s // 2::s, s // 2::s]
             self._rays[key] = rays.reshape(-1, 3).astype(np.float32)
         return self._rays[key]
 

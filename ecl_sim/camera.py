@@ -52,6 +52,15 @@ def intrinsics(width: int, height: int, fov_deg: float = FOV_DEG) -> np.ndarray:
     return np.array([[f, 0, width / 2], [0, f, height / 2], [0, 0, 1.0]])
 
 
+def pixel_rays(width: int, height: int, fov_deg: float = FOV_DEG) -> np.ndarray:
+    """float64 [H, W, 3]: the camera-frame ray through each pixel centre, scaled to z = 1
+    (OpenCV frame), so ``depth[..., None] * pixel_rays(...)`` back-projects a depth image."""
+    K = intrinsics(width, height, fov_deg)
+    v, u = np.mgrid[0:height, 0:width]
+    return np.stack([(u + 0.5 - K[0, 2]) / K[0, 0], (v + 0.5 - K[1, 2]) / K[1, 1],
+                     np.ones(u.shape)], axis=-1)
+
+
 def camera_to_world(pose: CameraPose) -> np.ndarray:
     """4x4 transform from the OpenCV camera frame (x right, y down, z forward) to world."""
     fwd, up = pose.forward(), pose.up()
