@@ -28,8 +28,8 @@ import math
 from typing import Iterator, Protocol
 
 import numpy as np
-from scipy import ndimage
 
+from ecl_agent import navigation
 from ecl_sim.actions import HORIZON_MAX, HORIZON_MIN, INTERACT_DISTANCE, LOOK_STEP
 from ecl_sim.camera import CAMERA_HEIGHT
 
@@ -123,13 +123,10 @@ def approach_radii(top_z: float, close: bool) -> tuple[float, float]:
     return lo, hi
 
 
-def ring_mask(instance_cells: np.ndarray, shape, resolution: float,
-              radii: tuple[float, float], obstacle: np.ndarray) -> np.ndarray:
+def ring_mask(instance_cells: np.ndarray, grid, radii: tuple[float, float],
+              obstacle: np.ndarray) -> np.ndarray:
     """BEV cells between ``radii`` metres of an instance's cells, off obstacles."""
-    target = np.zeros(shape, bool)
-    target[instance_cells[:, 0], instance_cells[:, 1]] = True
-    d = ndimage.distance_transform_edt(~target) * resolution
-    return (d >= radii[0]) & (d <= radii[1]) & ~obstacle
+    return navigation.goal_near(instance_cells, grid, *radii) & ~obstacle
 
 
 class Executor:
@@ -230,8 +227,8 @@ class Executor:
         for _ in range(MAX_SEARCH_LEGS):
             inst = self.find(cls, avoid_placed)
             if inst is not None:
-                mask = ring_mask(inst["cells"], w.map.grid.shape, w.map.grid.resolution,
-                                 approach_radii(inst["bbox"][5], close), w.map.obstacle())
+                mask = ring_mask(inst["cells"], w.map.grid, approach_radii(inst["bbox"][5], close),
+                                 w.map.obstacle())
                 w.set_nav_goal(inst["centroid"][:2])
                 arrived = yield from self.navigate(mask)
                 yield from self.face(inst["centroid"])
@@ -252,8 +249,7 @@ class Executor:
         return bool(self.visible(cls, avoid_placed))
 
     def _goal_disc(self, xy, radius: float = 0.5) -> np.ndarray:
-        g = self.world.map.grid
-        xs, ys = g.cell_to_world(*np.indices(g.shape))
+        xs, ys = self.world.map.grid.centres
         return (np.hypot(xs - xy[0], ys - xy[1]) <= radius) & ~self.world.map.obstacle()
 
     def sweep(self, cls: str, avoid_placed: bool = False, inside=None) -> Iterator[dict]:

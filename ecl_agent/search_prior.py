@@ -45,7 +45,7 @@ class SearchPrior:
 
     def _coarse(self, class_maps: np.ndarray, grid) -> np.ndarray:
         n = self.maps.shape[1]
-        xs, ys = grid.cell_to_world(*np.indices(grid.shape))
+        xs, ys = grid.centres
         ci = np.floor((xs + self.extent) / self.cell).astype(np.int64)
         cj = np.floor((ys + self.extent) / self.cell).astype(np.int64)
         ok = (ci >= 0) & (ci < n) & (cj >= 0) & (cj < n)
@@ -63,7 +63,7 @@ class SearchPrior:
             return None
         prior = self.maps[CLASS_INDEX[cls]]
         n = prior.shape[0]
-        xs, ys = grid.cell_to_world(*np.indices(grid.shape))
+        xs, ys = grid.centres
         ci = np.clip(np.floor((xs + self.extent) / self.cell).astype(np.int64), 0, n - 1)
         cj = np.clip(np.floor((ys + self.extent) / self.cell).astype(np.int64), 0, n - 1)
         weight = prior[ci, cj] * (~explored) * (~obstacle)
@@ -112,7 +112,7 @@ def frontier_goal(pose, grid, explored: np.ndarray, obstacle: np.ndarray,
     frontier = free & ndimage.binary_dilation(big, structure=np.ones((3, 3), bool))
     if not frontier.any():
         return None
-    xs, ys = grid.cell_to_world(*np.indices(grid.shape))
+    xs, ys = grid.centres
     ok = frontier & (np.hypot(xs - pose[0], ys - pose[1]) >= min_distance)
     for gx, gy in visited:
         ok &= np.hypot(xs - gx, ys - gy) >= min_distance

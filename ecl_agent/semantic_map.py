@@ -31,6 +31,7 @@ Example:
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -106,6 +107,11 @@ class BEVGrid:
         """Centre (x, y) in metres of cell (i, j) (scalars or arrays)."""
         return (self.x0 + (np.asarray(i) + 0.5) * self.resolution,
                 self.y0 + (np.asarray(j) + 0.5) * self.resolution)
+
+    @functools.cached_property
+    def centres(self) -> tuple[np.ndarray, np.ndarray]:
+        """(xs, ys) float [X, Y]: every cell's centre in metres (computed once per grid)."""
+        return self.cell_to_world(*np.indices(self.shape))
 
     def inside(self, i: int, j: int) -> bool:
         return 0 <= i < self.shape[0] and 0 <= j < self.shape[1]
@@ -313,7 +319,7 @@ class SemanticMap:
         cp = _as_camera_pose(tuple(pose)[:4]) if not isinstance(pose, CameraPose) else pose
         px = cp.x + distance * math.cos(math.radians(cp.yaw))
         py = cp.y + distance * math.sin(math.radians(cp.yaw))
-        xs, ys = self.grid.cell_to_world(*np.indices(self.grid.shape))
+        xs, ys = self.grid.centres
         self._blocked |= np.hypot(xs - px, ys - py) <= max(radius, self.grid.resolution / 2)
         self._version += 1
         self._cache.clear()

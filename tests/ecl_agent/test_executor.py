@@ -6,9 +6,16 @@ import numpy as np
 import pytest
 
 from ecl_agent.agent import ECLAgent
-from ecl_agent.executor import (approach_radii, horizon_toward, ring_mask, tilt_actions,
-                                turn_actions, yaw_toward)
+from ecl_agent.executor import (
+    approach_radii,
+    horizon_toward,
+    ring_mask,
+    tilt_actions,
+    turn_actions,
+    yaw_toward,
+)
 from ecl_agent.perception import CLASS_INDEX, OraclePerception, Percept
+from ecl_agent.semantic_map import BEVGrid
 from ecl_sim.env import HouseholdEnv
 from ecl_sim.evaluation import make_episode, run_episode
 from ecl_sim.programs import build_program, program_to_text
@@ -40,7 +47,8 @@ def test_turn_and_tilt_geometry():
 def test_ring_mask_keeps_off_obstacles():
     obstacle = np.zeros((40, 40), bool)
     obstacle[:, 25:] = True
-    ring = ring_mask(np.array([[20, 20]]), (40, 40), 0.05, (0.4, 0.6), obstacle)
+    ring = ring_mask(np.array([[20, 20]]), BEVGrid(-1.0, -1.0, 0.05, (40, 40)), (0.4, 0.6),
+                     obstacle)
     ii, jj = np.nonzero(ring)
     d = np.hypot(ii - 20, jj - 20) * 0.05
     assert ring.any() and d.min() >= 0.4 - 1e-9 and d.max() <= 0.6 + 1e-9
