@@ -35,12 +35,12 @@ import functools
 import hashlib
 import inspect
 import json
-import os
 from collections import Counter
 from pathlib import Path
 
 import numpy as np
 
+from ecl_sim.files import write_text_atomic
 from ecl_sim.tasks import (
     TASK_KEYS,
     TASK_TYPES,
@@ -161,10 +161,7 @@ def cached_examples(cache_dir: str | Path, split: str, n: int, seed: int = 0,
     if path.is_file():
         return json.loads(path.read_text())
     examples = generate_examples(split, n, seed, language_split, progress)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    tmp.write_text(json.dumps(examples))
-    os.replace(tmp, path)
+    write_text_atomic(path, json.dumps(examples))
     return examples
 
 

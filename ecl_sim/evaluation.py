@@ -20,7 +20,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -31,6 +30,7 @@ import numpy as np
 from ecl_sim import error_modes, metrics, pool
 from ecl_sim.actions import INTERACTION, ActionError, action_name
 from ecl_sim.agent import EpisodeStart, agent_view, check_agent
+from ecl_sim.files import write_text_atomic
 
 MAX_TASK_ATTEMPTS = 10
 EVAL_SIZE = 160
@@ -276,10 +276,7 @@ def episode_path(agent_dir: Path, split: str, index: int) -> Path:
 
 
 def write_record(path: Path, record: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    tmp.write_text(json.dumps(record, sort_keys=True) + "\n")
-    os.replace(tmp, path)
+    write_text_atomic(path, json.dumps(record, sort_keys=True) + "\n")
 
 
 def load_records(agent_dir: Path, split: str) -> list[dict]:

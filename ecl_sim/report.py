@@ -8,10 +8,10 @@ unseen splits (valid_unseen, test_unseen) sit side by side as the paper's column
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 from ecl_sim.error_modes import ERROR_MODES
+from ecl_sim.files import write_text_atomic
 from ecl_sim.tasks import TASK_TYPES
 
 COLUMNS = ("SR", "GC", "PLWSR", "PLWGC")
@@ -33,10 +33,7 @@ def merge_results(path: Path, agent: str, split: str, summary: dict) -> dict:
             raise ValueError(f"{path}: not valid JSON ({e}); move it away to start afresh") from None
     slim = {k: v for k, v in summary.items() if k not in ("crashes",)}
     results.setdefault(agent, {})[split] = slim
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp.write_text(json.dumps(results, indent=1, sort_keys=True) + "\n")
-    os.replace(tmp, path)
+    write_text_atomic(path, json.dumps(results, indent=1, sort_keys=True) + "\n")
     return results
 
 

@@ -28,6 +28,8 @@ import sys
 import time
 from pathlib import Path
 
+from ecl_sim.files import write_text_atomic
+
 
 def _print_json(obj) -> None:
     print(json.dumps(obj, indent=1, sort_keys=True))
@@ -102,13 +104,8 @@ def read_instructions(path: str | Path) -> list[str]:
 
 def write_jsonl(path: str | Path, records: list[dict]) -> Path:
     """Write one JSON object per line, atomically (temporary file renamed into place)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
-    with open(tmp, "w", encoding="utf-8") as f:
-        f.writelines(json.dumps(r, ensure_ascii=False) + "\n" for r in records)
-    os.replace(tmp, path)
-    return path
+    return write_text_atomic(path, "".join(json.dumps(r, ensure_ascii=False) + "\n"
+                                           for r in records))
 
 
 def run_parse(args) -> dict | list:
