@@ -124,15 +124,6 @@ def frontier_goal(pose, grid, explored: np.ndarray, obstacle: np.ndarray,
     return tuple(float(v) for v in grid.cell_to_world(i, j))
 
 
-def build_prior(map_sequences, grid) -> SearchPrior:
-    """Average the final class maps of demonstrations (an iterable of [C, X, Y] arrays
-    on ``grid``)."""
-    prior = SearchPrior.empty()
-    for class_maps in map_sequences:
-        prior.add(class_maps, grid)
-    return prior
-
-
 def prior_from_demonstrations(data_root, perception, split: str = "train",
                               max_trajectories: int = 40, stride: int = 3,
                               progress: bool = True) -> SearchPrior:
@@ -153,9 +144,9 @@ def prior_from_demonstrations(data_root, perception, split: str = "train",
         bar = tqdm(total=len(picks), unit="traj", desc="search prior")
     for t in picks:
         meta = frames.index.meta[t]
-        table = ds.load_trajectory(frames.index.dirs[t], verify=False).get("instance_table", {})
-        classes = {int(k): v[1] for k, v in table.items()}
-        start = ds.load_trajectory(frames.index.dirs[t], verify=False)["scene"]["agent_start"]
+        traj = ds.load_trajectory(frames.index.dirs[t], verify=False)
+        classes = {int(k): v[1] for k, v in traj.get("instance_table", {}).items()}
+        start = traj["scene"]["agent_start"]
         tracker = PoseTracker(horizon_deg=float(start["horizon"]))
         smap = SemanticMap(len(CLASSES), MapConfig(), class_names=CLASSES)
         for i in range(meta["frames"]):

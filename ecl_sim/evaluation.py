@@ -21,7 +21,7 @@ import hashlib
 import json
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
@@ -120,9 +120,8 @@ def _checked_action(action, shape) -> dict:
             raise ActionError(f"{name} needs a boolean mask of shape {tuple(shape)}, "
                               f"got {None if mask is None else np.shape(mask)}")
         out["mask"] = np.asarray(mask, dtype=bool)
-    for key in ("intent",):
-        if key in action:
-            out[key] = action[key]
+    if "intent" in action:
+        out["intent"] = action["intent"]
     return out
 
 
@@ -347,7 +346,3 @@ def evaluate(agent_factory: Callable, split: str, episodes: int, agent_dir: str 
                    unavailable=len(unavailable), complete=len(records) == episodes)
     write_record(agent_dir / f"summary_{split}.json", summary)
     return summary
-
-
-def episode_dict(episode: Episode) -> dict:
-    return asdict(episode)
