@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from ecl_sim.spec import SpecError
+from tools.commands import add_command
 
 
 class CommandError(Exception):
@@ -219,44 +220,35 @@ def build_parser() -> argparse.ArgumentParser:
     from ecl_sim.generate import (add_bench_generate_arguments, add_generate_arguments,
                                   cmd_bench_generate, cmd_generate)
     from ecl_sim.replay import add_replay_arguments, cmd_replay
-    g = sub.add_parser("generate", help="scripted-expert demonstrations")
-    add_generate_arguments(g)
-    g.set_defaults(func=cmd_generate)
-    r = sub.add_parser("replay", help="replay trajectories and check frames match")
-    add_replay_arguments(r)
-    r.set_defaults(func=cmd_replay)
-    b = bench.add_parser("generate", help="trajectories per minute (1, 2 workers), bytes/frame")
-    add_bench_generate_arguments(b)
-    b.set_defaults(func=cmd_bench_generate)
+    add_command(sub, "generate", "scripted-expert demonstrations", add_generate_arguments,
+                func=cmd_generate)
+    add_command(sub, "replay", "replay trajectories and check frames match",
+                add_replay_arguments, func=cmd_replay)
+    add_command(bench, "generate", "trajectories per minute (1, 2 workers), bytes/frame",
+                add_bench_generate_arguments, func=cmd_bench_generate)
 
     from ecl_sim.viewer import add_arguments as add_view_arguments
-    v = sub.add_parser("view", help="watch an episode in the Rerun viewer")
-    add_view_arguments(v)
-    v.set_defaults(func=cmd_view)
+    add_command(sub, "view", "watch an episode in the Rerun viewer", add_view_arguments,
+                func=cmd_view)
 
     from tools import evaluate as evaluate_cmd
     from tools import evaluate_perception, parse_cmd
     from tools import train as train_cmd
-    t = sub.add_parser("train", help="train the ECL modules (depth, proposals, concepts, "
-                       "parser, prior, all)")
-    train_cmd.add_arguments(t)
-    t.set_defaults(func=lambda a: _print_summary(a.train(a), a.module != "parser"))
-    pp = sub.add_parser("parse", help="instructions -> task type, arguments and program")
-    parse_cmd.add_parse_arguments(pp)
-    pp.set_defaults(func=parse_cmd.run_parse)
-    ep = sub.add_parser("evaluate-perception", help="grounding accuracy and depth metrics")
-    evaluate_perception.add_arguments(ep)
-    ep.set_defaults(func=lambda a: _print_summary(evaluate_perception.run(a), a.json,
-                                                  brief=not a.json))
-    ev = sub.add_parser("evaluate", help="closed-loop evaluation of an agent on splits")
-    evaluate_cmd.add_arguments(ev)
-    ev.set_defaults(func=evaluate_cmd.run)
-    b = bench.add_parser("parser", help="parser latency, single and batched")
-    parse_cmd.add_bench_arguments(b)
-    b.set_defaults(func=parse_cmd.run_bench)
-    b = bench.add_parser("parser-accuracy", help="parser exact match: generated and human")
-    parse_cmd.add_eval_arguments(b)
-    b.set_defaults(func=parse_cmd.run_eval)
+    add_command(sub, "train", "train the ECL modules (depth, proposals, concepts, parser, "
+                "prior, all)", train_cmd.add_arguments,
+                func=lambda a: _print_summary(a.train(a), a.module != "parser"))
+    add_command(sub, "parse", "instructions -> task type, arguments and program",
+                parse_cmd.add_parse_arguments, func=parse_cmd.run_parse)
+    add_command(sub, "evaluate-perception", "grounding accuracy and depth metrics",
+                evaluate_perception.add_arguments,
+                func=lambda a: _print_summary(evaluate_perception.run(a), a.json,
+                                              brief=not a.json))
+    add_command(sub, "evaluate", "closed-loop evaluation of an agent on splits",
+                evaluate_cmd.add_arguments, func=evaluate_cmd.run)
+    add_command(bench, "parser", "parser latency, single and batched",
+                parse_cmd.add_bench_arguments, func=parse_cmd.run_bench)
+    add_command(bench, "parser-accuracy", "parser exact match: generated and human",
+                parse_cmd.add_eval_arguments, func=parse_cmd.run_eval)
 
     d = sub.add_parser("demo", help="the main job on built-in defaults")
     d.add_argument("--out", default="runs/demo")

@@ -13,40 +13,51 @@ import json
 import time
 from pathlib import Path
 
+from tools.commands import add_command
+
 # Steps of `ecl train all`: small enough for `make demo` (about 30 minutes, all included).
 DEMO_STEPS = {"parser": 300, "depth": 400, "depth_supervised": 300, "proposals": 800,
               "concepts": 1500}
 
 
-def add_arguments(train) -> None:
+def _modules() -> dict:
+    """name -> (help, add_arguments, run) of every trainable module."""
     from tools import parse_cmd, train_depth, train_perception
-    sub = train.add_subparsers(dest="module", required=True)
-    p = sub.add_parser("depth", help="monocular depth with uncertainty (self-supervised; "
-                       "--supervised for the depth-label variant)")
-    train_depth.add_arguments(p)
-    p.set_defaults(train=train_depth.run)
-    p = sub.add_parser("proposals", help="class-agnostic proposals (instance masks only)")
-    train_perception.add_proposals_arguments(p)
-    p.set_defaults(train=train_perception.run_proposals)
-    p = sub.add_parser("concepts", help="the concept learner (words <-> proposals)")
-    train_perception.add_concepts_arguments(p)
-    p.set_defaults(train=train_perception.run_concepts)
-    p = sub.add_parser("parser", help="instruction -> task type and arguments")
-    parse_cmd.add_train_arguments(p)
-    p.set_defaults(train=parse_cmd.run_train)
-    p = sub.add_parser("prior", help="the semantic search prior (averaged demo maps)")
+    return {
+        "depth": ("monocular depth with uncertainty (self-supervised; --supervised for the "
+                  "depth-label variant)", train_depth.add_arguments, train_depth.run),
+        "proposals": ("class-agnostic proposals (instance masks only)",
+                      train_perception.add_proposals_arguments, train_perception.run_proposals),
+        "concepts": ("the concept learner (words <-> proposals)",
+                     train_perception.add_concepts_arguments, train_perception.run_concepts),
+        "parser": ("instruction -> task type and arguments", parse_cmd.add_train_arguments,
+                   parse_cmd.run_train),
+        "prior": ("the semantic search prior (averaged demo maps)", add_prior_arguments,
+                  run_prior),
+    }
+
+
+def add_prior_arguments(p) -> None:
     p.add_argument("--data", required=True)
     p.add_argument("--models", required=True, help="models directory with depth, proposals, "
                    "concepts (the prior is written to MODELS/prior)")
     p.add_argument("--trajectories", type=int, default=40)
     p.add_argument("--no-progress", action="store_true")
-    p.set_defaults(train=run_prior)
-    p = sub.add_parser("all", help="every module into OUT/<module> (small defaults)")
+
+
+def add_all_arguments(p) -> None:
     p.add_argument("--data", required=True, help="dataset root with a train split")
     p.add_argument("--out", required=True, help="models directory")
     p.add_argument("--scale", type=float, default=1.0, help="multiply every module's steps")
     p.add_argument("--no-progress", action="store_true")
-    p.set_defaults(train=run_all)
+
+
+def add_arguments(train) -> None:
+    sub = train.add_subparsers(dest="module", required=True)
+    for name, (help_, add, run) in _modules().items():
+        add_command(sub, name, help_, add, train=run)
+    add_command(sub, "all", "every module into OUT/<module> (small defaults)",
+                add_all_arguments, train=run_all)
 
 
 def run_prior(args) -> dict:
@@ -61,42 +72,34 @@ def run_prior(args) -> dict:
     return {"prior": str(path), "trajectories": prior.count}
 
 
-def _ns(**kw) -> argparse.Namespace:
-    return argparse.Namespace(**kw)
-
-
 def run_all(args) -> dict:
     """Train every module with the defaults of each command, scaled by ``--scale``."""
-    from tools import parse_cmd, train_depth, train_perception
     out, data = Path(args.out), Path(args.data)
     quiet = args.no_progress
     steps = {k: max(1, int(v * args.scale)) for k, v in DEMO_STEPS.items()}
     summary: dict = {}
-    plan = [
-        ("parser", parse_cmd.run_train, parse_cmd.add_train_arguments,
-         ["--out", str(out / "parser"), "--steps", str(steps["parser"])]),
-        ("depth", train_depth.run, train_depth.add_arguments,
-         ["--data", str(data), "--out", str(out / "depth"), "--steps", str(steps["depth"])]),
-        ("depth_supervised", train_depth.run, train_depth.add_arguments,
-         ["--data", str(data), "--out", str(out / "depth_supervised"), "--supervised",
-          "--steps", str(steps["depth_supervised"])]),
-        ("proposals", train_perception.run_proposals, train_perception.add_proposals_arguments,
-         ["--data", str(data), "--out", str(out / "proposals"),
-          "--steps", str(steps["proposals"])]),
-        ("concepts", train_perception.run_concepts, train_perception.add_concepts_arguments,
-         ["--data", str(data), "--out", str(out / "concepts"),
-          "--proposals-dir", str(out / "proposals"), "--steps", str(steps["concepts"])]),
+    modules = _modules()
+    plan = [  # (name in the summary, module, argv)
+        ("parser", "parser", ["--out", str(out / "parser"), "--steps", str(steps["parser"])]),
+        ("depth", "depth", ["--data", str(data), "--out", str(out / "depth"),
+                            "--steps", str(steps["depth"])]),
+        ("depth_supervised", "depth", ["--data", str(data), "--out", str(out / "depth_supervised"),
+                                       "--supervised", "--steps", str(steps["depth_supervised"])]),
+        ("proposals", "proposals", ["--data", str(data), "--out", str(out / "proposals"),
+                                    "--steps", str(steps["proposals"])]),
+        ("concepts", "concepts", ["--data", str(data), "--out", str(out / "concepts"),
+                                  "--proposals-dir", str(out / "proposals"),
+                                  "--steps", str(steps["concepts"])]),
+        ("prior", "prior", ["--data", str(data), "--models", str(out), "--trajectories", "30"]),
     ]
-    for k, (name, run, add, argv) in enumerate(plan, 1):
-        print(f"== train {k}/{len(plan) + 1}: {name}", flush=True)
-        p = argparse.ArgumentParser(prog=f"ecl train {name}")
+    for k, (name, module, argv) in enumerate(plan, 1):
+        print(f"== train {k}/{len(plan)}: {name}", flush=True)
+        _, add, run = modules[module]
+        p = argparse.ArgumentParser(prog=f"ecl train {module}")
         add(p)
         t0 = time.time()
         summary[name] = run(p.parse_args(argv + (["--no-progress"] if quiet else [])))
         summary[name + "_seconds"] = round(time.time() - t0, 1)
-    print(f"== train {len(plan) + 1}/{len(plan) + 1}: prior", flush=True)
-    summary["prior"] = run_prior(_ns(data=str(data), models=str(out), trajectories=30,
-                                     no_progress=quiet))
     (out / "train_all.json").write_text(json.dumps(summary, indent=1, sort_keys=True,
                                                    default=str) + "\n")
     return summary

@@ -12,16 +12,24 @@ import json
 import sys
 
 
-def add_proposals_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
+def _add_run_arguments(p: argparse.ArgumentParser, checkpoint: str) -> None:
     p.add_argument("--data", required=True, help="dataset root (holds the train split)")
-    p.add_argument("--out", required=True, help="run directory (proposals.pt; resumes)")
+    p.add_argument("--out", required=True, help=f"run directory ({checkpoint}; resumes)")
+
+
+def _add_seed_and_progress(p: argparse.ArgumentParser, seed_help: str) -> None:
+    p.add_argument("--seed", type=int, default=0, help=seed_help)
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def add_proposals_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    _add_run_arguments(p, "proposals.pt")
     p.add_argument("--steps", type=int, default=1500, help="optimisation steps")
     p.add_argument("--batch-size", type=int, default=16, help="frames per step")
-    p.add_argument("--seed", type=int, default=0, help="random seed (batches, init)")
     p.add_argument("--max-frames", type=int, default=8000,
                    help="frames decoded into memory (evenly spread)")
     p.add_argument("--frame-stride", type=int, default=2, help="use every n-th frame")
-    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    _add_seed_and_progress(p, "random seed (batches, init)")
     return p
 
 
@@ -35,8 +43,7 @@ def run_proposals(args) -> dict:
 
 
 def add_concepts_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    p.add_argument("--data", required=True, help="dataset root (holds the train split)")
-    p.add_argument("--out", required=True, help="run directory (concepts.pt; resumes)")
+    _add_run_arguments(p, "concepts.pt")
     p.add_argument("--proposals-dir", required=True, help="trained proposal run directory")
     p.add_argument("--variant", choices=["words", "learned"], default="words",
                    help="targets: language-model word embeddings or learned encodings")
@@ -48,8 +55,7 @@ def add_concepts_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParse
     p.add_argument("--lr", type=float, default=5e-4, help="AdamW learning rate")
     p.add_argument("--warmup", type=float, default=0.0,
                    help="fraction of steps with uniform soft matching before Hungarian")
-    p.add_argument("--seed", type=int, default=0, help="random seed")
-    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    _add_seed_and_progress(p, "random seed")
     return p
 
 
