@@ -40,15 +40,27 @@ def load_perception(name: str, models: Path):
                              ConceptModel.load(_need(models, "concepts")))
 
 
-def make_agent(name: str, models: str | Path | None = None, fusion: str = "bayes"):
-    """A fresh agent ``name`` (one of :data:`AGENTS`)."""
+def require_models(name: str, models: str | Path | None) -> None:
+    """Raise, naming the missing directory, unless ``models`` holds what agent ``name``
+    loads (checked without loading anything, so a sweep fails before it starts)."""
     if name not in AGENTS:
         raise ValueError(f"unknown agent {name!r}; expected one of {', '.join(AGENTS)}")
     if name == "expert":
-        from ecl_sim.expert_agent import ExpertAgent
-        return ExpertAgent()
+        return
     if models is None:
         raise ValueError(f"agent {name!r} needs --models DIR (trained modules)")
+    _need(Path(models), "parser")
+    if name != "ecl-oracle":
+        for sub in (DEPTH_DIR[name], "proposals", "concepts"):
+            _need(Path(models), sub)
+
+
+def make_agent(name: str, models: str | Path | None = None, fusion: str = "bayes"):
+    """A fresh agent ``name`` (one of :data:`AGENTS`)."""
+    require_models(name, models)
+    if name == "expert":
+        from ecl_sim.expert_agent import ExpertAgent
+        return ExpertAgent()
     from ecl_agent.agent import ECLAgent
     from ecl_agent.parser import ParserModel
     models = Path(models)

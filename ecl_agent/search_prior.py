@@ -43,11 +43,15 @@ class SearchPrior:
         self.maps = (self.maps * self.count + self._coarse(class_maps, grid)) / (self.count + 1)
         self.count += 1
 
+    def _coarse_cells(self, grid) -> tuple[np.ndarray, np.ndarray]:
+        """The prior cell (ci, cj) under each cell of the fine ``grid`` (may lie outside)."""
+        xs, ys = grid.centres
+        return (np.floor((xs + self.extent) / self.cell).astype(np.int64),
+                np.floor((ys + self.extent) / self.cell).astype(np.int64))
+
     def _coarse(self, class_maps: np.ndarray, grid) -> np.ndarray:
         n = self.maps.shape[1]
-        xs, ys = grid.centres
-        ci = np.floor((xs + self.extent) / self.cell).astype(np.int64)
-        cj = np.floor((ys + self.extent) / self.cell).astype(np.int64)
+        ci, cj = self._coarse_cells(grid)
         ok = (ci >= 0) & (ci < n) & (cj >= 0) & (cj < n)
         flat = (ci * n + cj)[ok]
         out = np.zeros((len(class_maps), n * n), np.float32)
@@ -62,10 +66,7 @@ class SearchPrior:
         if self.count == 0 or cls not in CLASS_INDEX:
             return None
         prior = self.maps[CLASS_INDEX[cls]]
-        n = prior.shape[0]
-        xs, ys = grid.centres
-        ci = np.clip(np.floor((xs + self.extent) / self.cell).astype(np.int64), 0, n - 1)
-        cj = np.clip(np.floor((ys + self.extent) / self.cell).astype(np.int64), 0, n - 1)
+        ci, cj = (np.clip(c, 0, prior.shape[0] - 1) for c in self._coarse_cells(grid))
         weight = prior[ci, cj] * (~explored) * (~obstacle)
         total = float(weight.sum())
         if total <= 1e-6:
@@ -113,10 +114,11 @@ def frontier_goal(pose, grid, explored: np.ndarray, obstacle: np.ndarray,
     if not frontier.any():
         return None
     xs, ys = grid.centres
-    ok = frontier & (np.hypot(xs - pose[0], ys - pose[1]) >= min_distance)
+    d = np.hypot(xs - pose[0], ys - pose[1])
+    ok = frontier & (d >= min_distance)
     for gx, gy in visited:
         ok &= np.hypot(xs - gx, ys - gy) >= min_distance
-    d = np.where(ok, np.hypot(xs - pose[0], ys - pose[1]), np.inf)
+    d = np.where(ok, d, np.inf)
     k = int(np.argmin(d))
     if not np.isfinite(d.reshape(-1)[k]):
         return None

@@ -35,14 +35,14 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> dict:
-    from ecl_agent.registry import make_agent
+    from ecl_agent.registry import make_agent, require_models
     from ecl_sim import report
     from ecl_sim.evaluation import evaluate
 
     out = Path(args.out)
     name = args.name or (args.agent if args.fusion == "bayes" else f"{args.agent}-{args.fusion}")
     factory = functools.partial(make_agent, args.agent, args.models, args.fusion)
-    factory()  # fail here, with a clear error, if models are missing
+    require_models(args.agent, args.models)  # fail now, naming what is missing
     results = {}
     printed = []
     for split in args.split:

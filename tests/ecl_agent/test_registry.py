@@ -1,0 +1,24 @@
+"""Agents by name: what each needs from a models directory."""
+
+from __future__ import annotations
+
+import pytest
+
+from ecl_agent.registry import make_agent, require_models
+
+
+def test_missing_models_are_named_before_anything_loads(tmp_path):
+    require_models("expert", None)
+    assert make_agent("expert").access == "privileged"
+    with pytest.raises(ValueError, match="needs --models"):
+        require_models("ecl", None)
+    with pytest.raises(ValueError, match="unknown agent 'ecl2'"):
+        make_agent("ecl2", tmp_path)
+    (tmp_path / "parser").mkdir()
+    require_models("ecl-oracle", tmp_path)  # the oracle needs the parser only
+    with pytest.raises(FileNotFoundError, match="depth_supervised: missing"):
+        require_models("ecl-depth", tmp_path)
+    for sub in ("depth", "proposals"):
+        (tmp_path / sub).mkdir()
+    with pytest.raises(FileNotFoundError, match="concepts: missing"):
+        require_models("ecl", tmp_path)
