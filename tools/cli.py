@@ -247,6 +247,11 @@ def build_parser() -> argparse.ArgumentParser:
                 evaluate_cmd.add_arguments, func=evaluate_cmd.run)
     add_command(bench, "parser", "parser latency, single and batched",
                 parse_cmd.add_bench_arguments, func=parse_cmd.run_bench)
+    from tools import bench_agent
+    add_command(bench, "perception", "depth + proposals + grounding per frame (ms)",
+                bench_agent.add_perception_arguments, func=bench_agent.run_perception)
+    add_command(bench, "agent", "ECL agent compute per step, env step excluded (ms)",
+                bench_agent.add_agent_arguments, func=bench_agent.run_agent)
     add_command(bench, "parser-accuracy", "parser exact match: generated and human",
                 parse_cmd.add_eval_arguments, func=parse_cmd.run_eval)
 
