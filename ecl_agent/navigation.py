@@ -164,7 +164,13 @@ def plan(obstacle: np.ndarray, explored: np.ndarray, start_xy, goal_mask: np.nda
     if np.any(free[box] & ~goal[box]):  # else every cell is a goal cell: nothing to march
         phi = np.where(goal[box], -1.0, 1.0)
         speed = np.where(explored[box], 1.0, cfg.unknown_speed)
-        field = skfmm.travel_time(np.ma.MaskedArray(phi, ~free[box]), speed, dx=grid.resolution)
+        try:
+            field = skfmm.travel_time(np.ma.MaskedArray(phi, ~free[box]), speed,
+                                      dx=grid.resolution)
+        except ValueError as e:  # goal cells walled in: no free cell borders them
+            if "zero contour" not in str(e):
+                raise
+            return None
         dist[box] = np.ma.filled(field.astype(np.float32), np.inf)
     dist[goal] = 0.0
     if not np.isfinite(dist[si, sj]):

@@ -197,3 +197,10 @@ def test_bad_input_is_named():
         plan(empty, empty, (9.0, 0.0), empty, GRID)
     with pytest.raises(ValueError, match="target_cells"):
         goal_near(np.zeros(5, int), GRID)
+
+
+def test_a_walled_in_goal_region_with_no_free_border_is_unreachable():
+    """Every free cell inside the enclosure is a goal: fast marching has no front to start
+    from (scikit-fmm raises); the planner reports the goal unreachable instead."""
+    walls = box(GRID, 0.8, 0.8, 1.8, 1.8) & ~box(GRID, 0.9, 0.9, 1.7, 1.7)
+    assert plan(walls, walls, (0.0, 0.0), box(GRID, 0.85, 0.85, 1.75, 1.75), GRID) is None
