@@ -81,10 +81,13 @@ def run_all(args) -> dict:
     modules = _modules()
     plan = [  # (name in the summary, module, argv)
         ("parser", "parser", ["--out", str(out / "parser"), "--steps", str(steps["parser"])]),
-        ("depth", "depth", ["--data", str(data), "--out", str(out / "depth"),
+        # depth is evaluated by `ecl evaluate-perception`, not here: the data may hold
+        # only the train split
+        ("depth", "depth", ["--data", str(data), "--out", str(out / "depth"), "--no-eval",
                             "--steps", str(steps["depth"])]),
         ("depth_supervised", "depth", ["--data", str(data), "--out", str(out / "depth_supervised"),
-                                       "--supervised", "--steps", str(steps["depth_supervised"])]),
+                                       "--supervised", "--no-eval",
+                                       "--steps", str(steps["depth_supervised"])]),
         ("proposals", "proposals", ["--data", str(data), "--out", str(out / "proposals"),
                                     "--steps", str(steps["proposals"])]),
         ("concepts", "concepts", ["--data", str(data), "--out", str(out / "concepts"),
