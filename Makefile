@@ -4,7 +4,7 @@ VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test test-slow scenes bench clean
+.PHONY: demo paper test test-slow scenes bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PY) -m venv $(VENV)
@@ -15,6 +15,9 @@ $(STAMP): pyproject.toml
 
 demo: $(STAMP)
 	$(BIN)/ecl demo --out runs/demo
+
+paper: $(STAMP)
+	$(BIN)/ecl paper --out runs/paper
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q -n 2 --durations=15

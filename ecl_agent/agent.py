@@ -15,13 +15,14 @@ from __future__ import annotations
 import numpy as np
 
 from ecl_agent import navigation
+from ecl_agent.container_prior import ContainerPrior
 from ecl_agent.executor import Executor, Unreachable
-from ecl_agent.perception import CLASSES
+from ecl_agent.perception import CLASSES, held_region
 from ecl_agent.pose import PoseTracker
 from ecl_agent.search_prior import frontier_goal
 from ecl_agent.semantic_map import MapConfig, SemanticMap
 from ecl_sim.agent import EpisodeStart
-from ecl_sim.camera import camera_to_world, pixel_rays
+from ecl_sim.camera import camera_to_world, hand_pixel, pixel_rays
 
 
 HELD_RANGE = 0.65  # metres: while holding, nearer pixels are the held object
@@ -29,8 +30,10 @@ HELD_RANGE = 0.65  # metres: while holding, nearer pixels are the held object
 
 class ECLAgent:
     def __init__(self, parser, perception, access: str = "sensors", prior=None,
-                 fusion: str = "bayes", name: str = "ecl", seed: int = 0):
+                 fusion: str = "bayes", name: str = "ecl", seed: int = 0,
+                 containers: ContainerPrior | None = None):
         self.parser = parser
+        self.container_prior = containers or ContainerPrior()
         self.perception = perception
         self.access = access
         self.prior = prior
@@ -44,6 +47,7 @@ class ECLAgent:
         self.tracker = PoseTracker(horizon_deg=start.horizon)
         self.map = SemanticMap(len(CLASSES), MapConfig(fusion=self.fusion), class_names=CLASSES)
         self.rays = pixel_rays(start.width, start.height, start.fov_deg)
+        self.hand_uv = hand_pixel(start.width, start.height, start.fov_deg)
         self.percept = None
         self.last_success = True
         self.nav_goal = None
@@ -51,6 +55,7 @@ class ECLAgent:
         self._steps = 0
         self._last_action = None
         self.holding = False
+        self.silhouettes: dict[int, np.ndarray] = {}  # held object's pixels by camera tilt
         parsed = self.parser.parse(start.instruction)
         self.program = parsed["program"]
         self.event("parsed", task_type=parsed.get("task_type"),
@@ -67,7 +72,9 @@ class ECLAgent:
         self.percept = self.perception.perceive(observation)
         p = self.percept
         if self.holding:  # the carried object fills the view close up: not part of the room
-            p.hide_near(HELD_RANGE)
+            p.hide(self._held_silhouette(p))
+        else:
+            self.silhouettes = {}
         self.map.update(self.tracker.camera_pose(), p.depth_for_map(), p.segments(), p.probs,
                         p.sigma)
         try:
@@ -77,6 +84,19 @@ class ECLAgent:
         self._last_action = action["action"]
         self._steps += 1
         return action
+
+    def _held_silhouette(self, p) -> np.ndarray:
+        """The held object's pixels in this frame. It rides at a fixed offset from the
+        camera, so its silhouette depends on the camera tilt only: one seen before at
+        this tilt stands in when this frame's near surfaces cannot be told apart."""
+        region = held_region(p.ranges(), p.ranges() < HELD_RANGE, self.hand_uv)
+        horizon = round(self.pose[3])
+        if region is not None:
+            self.silhouettes[horizon] = region
+            return region
+        if self.silhouettes:
+            return self.silhouettes[min(self.silhouettes, key=lambda h: abs(h - horizon))]
+        return np.zeros(p.depth.shape, bool)
 
     def events(self) -> list[dict]:
         return list(self._events)
@@ -111,6 +131,9 @@ class ECLAgent:
                                         for v in visited):
                 return goal
         return frontier_goal(self.pose, self.map.grid, explored, self.map.obstacle(), visited)
+
+    def containers(self, cls: str) -> list[str]:
+        return self.container_prior.order(cls)
 
     def mask_point(self, mask: np.ndarray):
         """World (episode-frame) xyz of a mask's median-depth pixel."""

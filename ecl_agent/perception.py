@@ -17,12 +17,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import ndimage
 
 from ecl_sim.camera import pixel_rays
 from ecl_sim.catalog import CATALOG
 
 CLASSES: tuple[str, ...] = tuple(CATALOG)
 CLASS_INDEX = {c: i for i, c in enumerate(CLASSES)}
+HELD_JUMP = 0.05  # metres: a range step this big separates the held object from the room
+HELD_MAX_SHARE = 0.25  # a held object covers at most this share of the image
 ORACLE_SIGMA = 0.02  # metres: ground-truth depth is nearly exact
 
 
@@ -44,13 +47,16 @@ class Percept:
         return seg
 
     def hide_near(self, max_range: float) -> None:
-        """Forget what lies within ``max_range`` m of the camera (the held object): its
-        pixels leave the map and the proposals mostly inside it are dropped."""
-        near = self.ranges() < max_range
-        self.hidden = near
+        """Forget everything within ``max_range`` m of the camera (see :meth:`hide`)."""
+        self.hide(self.ranges() < max_range)
+
+    def hide(self, region: np.ndarray) -> None:
+        """Forget the pixels of ``region`` (the held object): they leave the map, and the
+        proposals mostly inside it are dropped."""
+        self.hidden = region
         if len(self.masks):
             area = self.masks.reshape(len(self.masks), -1).sum(1)
-            inside = (self.masks & near).reshape(len(self.masks), -1).sum(1)
+            inside = (self.masks & region).reshape(len(self.masks), -1).sum(1)
             keep = inside < 0.5 * np.maximum(area, 1)
             self.masks, self.probs = self.masks[keep], self.probs[keep]
 
@@ -89,6 +95,40 @@ class Percept:
             if dist <= max_distance:
                 out.append((int(k), float(self.probs[k, c]), dist))
         return sorted(out, key=lambda t: (-t[1], t[2]))
+
+
+def held_region(ranges: np.ndarray, near: np.ndarray, hand_uv, jump: float = HELD_JUMP,
+                max_share: float = HELD_MAX_SHARE) -> np.ndarray | None:
+    """The held object's pixels: the near region at (or nearest) the hand pixel. When
+    that region is large (the object touches a near door or wall in the image), only its
+    smooth part there (no range step over ``jump`` m between neighbours) is kept. Grown
+    by two pixels; empty when nothing near lies close to the hand pixel; None when even
+    the smooth part is too large to be a held object (then the caller falls back on a
+    silhouette seen before)."""
+    region = _component_at(near, hand_uv)
+    if region.sum() > max_share * near.size:
+        r = np.where(np.isfinite(ranges), ranges, 0.0)
+        gy, gx = np.gradient(r)
+        region = _component_at(region & (np.hypot(gx, gy) < jump), hand_uv)
+        if region.sum() > max_share * near.size:
+            return None
+    return ndimage.binary_dilation(region, iterations=2) & near
+
+
+def _component_at(mask: np.ndarray, uv) -> np.ndarray:
+    """The 8-connected component(s) of ``mask`` nearest pixel ``uv`` (within a quarter
+    of the image size), as a mask."""
+    labels, n = ndimage.label(mask, structure=np.ones((3, 3), bool))
+    if n == 0:
+        return np.zeros_like(mask)
+    h, w = mask.shape
+    u, v = int(np.clip(uv[0], 0, w - 1)), int(np.clip(uv[1], 0, h - 1))
+    ys, xs = np.nonzero(labels)
+    d = np.hypot(xs - u, ys - v)
+    if d.min() > max(h, w) / 4:
+        return np.zeros_like(mask)
+    close = d <= d.min() + 2
+    return np.isin(labels, np.unique(labels[ys[close], xs[close]]))
 
 
 def _resample_probs(probs: np.ndarray, classes: list[str]) -> np.ndarray:

@@ -2,7 +2,8 @@
 
 A models directory holds one sub-directory per trained module, as ``ecl train all``
 writes it: ``parser/``, ``depth/`` (self-supervised), ``depth_supervised/``,
-``proposals/``, ``concepts/`` and ``prior/`` (the semantic search prior).
+``proposals/``, ``concepts/`` and ``prior/`` (the semantic search prior and the
+container prior).
 """
 
 from __future__ import annotations
@@ -25,6 +26,14 @@ def load_prior(models: Path):
     from ecl_agent.search_prior import PRIOR_FILE, SearchPrior
     path = Path(models) / "prior"
     return SearchPrior.load(path) if (path / PRIOR_FILE).exists() else None
+
+
+def load_containers(models: Path):
+    """The container prior in ``models/prior``, or None (then only the receptacles'
+    affordances order the search)."""
+    from ecl_agent.container_prior import CONTAINER_FILE, ContainerPrior
+    path = Path(models) / "prior"
+    return ContainerPrior.load(path) if (path / CONTAINER_FILE).exists() else None
 
 
 def load_perception(name: str, models: Path):
@@ -67,4 +76,5 @@ def make_agent(name: str, models: str | Path | None = None, fusion: str = "bayes
     parser = ParserModel.load(_need(models, "parser"))
     access = "oracle" if name == "ecl-oracle" else "sensors"
     return ECLAgent(parser, load_perception(name, models), access=access,
-                    prior=load_prior(models), fusion=fusion, name=name)
+                    prior=load_prior(models), fusion=fusion, name=name,
+                    containers=load_containers(models))

@@ -23,6 +23,7 @@ FOV_DEG = 60.0
 NEAR = 0.05
 FAR = 12.0
 CAMERA_HEIGHT = 1.5
+HAND_OFFSET = (0.42, -0.14, 0.06)  # a held object's anchor: forward, up, right of the camera, m
 
 
 @dataclass(frozen=True)
@@ -59,6 +60,14 @@ def pixel_rays(width: int, height: int, fov_deg: float = FOV_DEG) -> np.ndarray:
     v, u = np.mgrid[0:height, 0:width]
     return np.stack([(u + 0.5 - K[0, 2]) / K[0, 0], (v + 0.5 - K[1, 2]) / K[1, 1],
                      np.ones(u.shape)], axis=-1)
+
+
+def hand_pixel(width: int, height: int, fov_deg: float = FOV_DEG) -> tuple[float, float]:
+    """(u, v): where the held object's anchor appears in the image. It rides at a fixed
+    offset from the camera, so this pixel never changes."""
+    K = intrinsics(width, height, fov_deg)
+    f, up, right = HAND_OFFSET
+    return float(K[0, 0] * right / f + K[0, 2]), float(K[1, 1] * -up / f + K[1, 2])
 
 
 def camera_to_world(pose: CameraPose) -> np.ndarray:

@@ -25,7 +25,8 @@ the global stream), so several recorders can write at once. Entity layout:
 * ``/bev/gt`` — a ground-truth bird's-eye map drawn from the navigable grid
   (static) with the past positions as small dots, the agent as an arrow and the
   navigation goal as a large dot (the paper's Fig. 5 style). ``/bev/agent`` —
-  the agent's own semantic / obstacle / explored maps when it provides them.
+  the agent's own semantic / obstacle / explored maps when it provides them (logged
+  when they change, at most every ``BEV_EVERY`` steps).
 * ``/log/{instruction,subgoal,action}`` — :class:`rerun.TextLog` lines.
 * ``/metrics/*`` — :class:`rerun.Scalars`: goal conditions met, steps, failed actions.
 
@@ -42,6 +43,7 @@ from __future__ import annotations
 import atexit
 import colorsys
 import functools
+import hashlib
 import math
 import time
 from collections import defaultdict
@@ -86,6 +88,7 @@ AGENT_LAYERS = ("depth", "depth_sigma", "concept_mask", "bev_semantic", "bev_obs
 HISTORY_3D = 12  # steps of back-projected depth the 3D view keeps on screen
 DEPTH_DISPLAY_MAX = FAR / 2  # metres at the top of the depth colormap (rooms are < 6 m)
 _UNCHANGED = object()  # an agent layer left out of a step
+BEV_EVERY = 5  # steps: the agent's BEV maps are logged at most this often
 BEV_PX_PER_CELL = 12  # ground-truth BEV: pixels per 0.25 m navigable-grid cell
 
 
@@ -227,6 +230,16 @@ def agent_bev_image(semantic=None, obstacle=None, explored=None) -> np.ndarray:
             hit = sem > 0
             img[hit] = CLASS_COLORS[np.clip(sem[hit], 0, len(CLASS_COLORS) - 1)]
     return np.ascontiguousarray(np.flipud(img))
+
+
+def _signature(*arrays) -> str:
+    h = hashlib.blake2b(digest_size=12)
+    for a in arrays:
+        if a is not None:
+            a = np.ascontiguousarray(a)
+            h.update(str(a.shape).encode())
+            h.update(a.tobytes())
+    return h.hexdigest()
 
 
 def quantize_mm(depth: np.ndarray) -> np.ndarray:
@@ -409,6 +422,7 @@ class EpisodeRecorder:
         self._pose: CameraPose | None = None
         self._goal = None
         self._bev_logged = None
+        self._agent_bev_at: tuple | None = None  # (step, signature) of the last agent BEV
         s.log(METRIC_GOALS, rr.SeriesLines(names=["goal conditions met", "goal conditions"],
                                            colors=[(40, 170, 60), (150, 150, 150)]), static=True)
         s.log(METRIC_STEPS, rr.SeriesLines(names=["steps", "failed actions"],
@@ -502,7 +516,7 @@ class EpisodeRecorder:
         if pose is not None:
             self._log_trajectory(pose, goal)
             self._pose = pose
-        self._log_agent_bev(layers)
+        self._log_agent_bev(layers, it["step"])
 
         # Text and scalars.
         if it["subgoal"] is not None and it["subgoal"] != self._subgoal:
@@ -604,10 +618,18 @@ class EpisodeRecorder:
             s.log(f"{BEV_GT}/goal", rr.Points2D([self._bev.to_px(gx, gy)], radii=[8.0],
                                                 colors=[(230, 30, 30)], draw_order=40.0))
 
-    def _log_agent_bev(self, layers: dict) -> None:
+    def _log_agent_bev(self, layers: dict, step: int) -> None:
+        """The agent's BEV maps: latest-at, so logged only when they changed, and at most
+        every ``BEV_EVERY`` steps (they grow slowly; full maps every step would dominate
+        the file)."""
         sem, obst, expl = (layers.get(k) for k in ("bev_semantic", "bev_obstacle", "bev_explored"))
         if sem is None and obst is None and expl is None:
             return
+        sig = _signature(sem, obst, expl)
+        last = self._agent_bev_at
+        if last is not None and (sig == last[1] or step - last[0] < BEV_EVERY):
+            return
+        self._agent_bev_at = (step, sig)
         s = self.stream
         img = agent_bev_image(sem, obst, expl)
         s.log(f"{BEV_AGENT}/map", _png(img))

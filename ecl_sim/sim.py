@@ -24,7 +24,7 @@ from ecl_sim import meshes
 from ecl_sim.actions import (HORIZON_MAX, HORIZON_MIN, INTERACT_DISTANCE, LOOK_STEP, MOVE_STEP,
                              NAVIGATION, ROTATE_STEP, ActionError, action_name)
 from ecl_sim.builder import Builder, World, object_mass, settle_world
-from ecl_sim.camera import CameraPose, Renderer, camera_to_world, intrinsics
+from ecl_sim.camera import HAND_OFFSET, CameraPose, Renderer, camera_to_world, intrinsics
 from ecl_sim.catalog import CATALOG, KNIVES
 from ecl_sim.fit import OVERHANG, free_spots
 from ecl_sim.geometry import point_rect_distance
@@ -33,7 +33,6 @@ from ecl_sim.spec import ObjectSpec, Pose, SceneSpec
 from ecl_sim.states import (OPEN_THRESHOLD, RegionCache, ThingState, apply_rules, container_of,
                             contents, tint, world_regions)
 
-HAND_OFFSET = (0.42, -0.14, 0.06)  # forward, down, right of the camera, metres
 PUT_SETTLE_STEPS = 60
 WATER_RGBA = [0.35, 0.6, 0.95, 1.0]
 
@@ -399,10 +398,17 @@ class Simulator:
             for x, y, yaw in free_spots(r, size, obstacles,
                                         overhang=self.states[target].cls in OVERHANG):
                 pos = (x, y, r.center[2] + 0.003)
-                # Prefer spots the agent sees and could reach again from where it stands.
-                awkward = (not self._sees_point(target, pos)
+                # Prefer spots the agent sees and could reach again from where it stands:
+                # the spot, or at least the top of the object put there, is in view (in a
+                # deep basin the near side hides behind the rim).
+                top = (x, y, pos[2] + 0.8 * float(size[2]))
+                awkward = (not (self._sees_point(target, pos) or self._unoccluded(top))
                            or float(np.linalg.norm(np.array(pos) - cam)) > INTERACT_DISTANCE)
-                spots.append((awkward, math.hypot(x - cam[0], y - cam[1]), pos, yaw))
+                # Awkward spots: the region's middle first (the most likely to come into
+                # view from elsewhere; the near side of a deep basin hides behind its rim).
+                rank = (math.hypot(x - r.center[0], y - r.center[1]) if awkward
+                        else math.hypot(x - cam[0], y - cam[1]))
+                spots.append((awkward, rank, pos, yaw))
         spots.sort(key=lambda c: (c[0], c[1], c[3]))
         return [(pos, yaw) for _, _, pos, yaw in spots]
 
@@ -416,16 +422,31 @@ class Simulator:
                 return False
             pose, view = self.agent.camera(), (self._last_instance, self._last_depth)
         instance, depth = view
+        px = self._project(point, pose)
+        if px is None:
+            return False
+        u, v, z = px
+        return (instance[v, u] == self.instance_ids.index(thing_id)
+                and abs(float(depth[v, u]) - z) < 0.03)
+
+    def _unoccluded(self, point) -> bool:
+        """Is ``point`` in the last observation's view with nothing in front of it?"""
+        if not hasattr(self, "_last_depth"):
+            return False
+        px = self._project(point, self.agent.camera())
+        return px is not None and float(self._last_depth[px[1], px[0]]) > px[2] - 0.01
+
+    def _project(self, point, pose: CameraPose) -> tuple[int, int, float] | None:
+        """(u, v, z-depth) of a world point in the image from ``pose``; None off-image."""
         T = camera_to_world(pose)
         pc = T[:3, :3].T @ (np.asarray(point) - T[:3, 3])
         if pc[2] <= 0.05:
-            return False
+            return None
         K = intrinsics(self.width, self.height)
         u, v = int(K[0, 0] * pc[0] / pc[2] + K[0, 2]), int(K[1, 1] * pc[1] / pc[2] + K[1, 2])
         if not (0 <= u < self.width and 0 <= v < self.height):
-            return False
-        return (instance[v, u] == self.instance_ids.index(thing_id)
-                and abs(float(depth[v, u]) - pc[2]) < 0.03)
+            return None
+        return u, v, float(pc[2])
 
     def view_from(self, pose: CameraPose) -> tuple[np.ndarray, np.ndarray]:
         """(instance ids, depth) seen from ``pose``: a privileged what-if render."""

@@ -128,10 +128,12 @@ def _print_summary(summary, show: bool = True, brief: bool = False) -> None:
         print(json.dumps(summary, indent=1, sort_keys=True, default=str))
 
 
-# --- demo -------------------------------------------------------------------------------
+# --- demo and paper: the closed loop ----------------------------------------------------
 
-def cmd_demo(args) -> None:
-    """The closed loop on small defaults: demonstrations -> trained ECL -> evaluation."""
+def closed_loop(args, agents: list[str], splits: list[str], fusion_ablation: bool) -> None:
+    """Demonstrations -> every module trained -> ``agents`` evaluated on ``splits`` (and,
+    with ``fusion_ablation``, the learned ones again with max fusion) -> the tables and
+    one Rerun recording. Every stage resumes: rerun the same command after a stop."""
     import time
     from argparse import Namespace
 
@@ -151,27 +153,55 @@ def cmd_demo(args) -> None:
                    width=args.size, height=args.size, progress=True)
     print(f"  accepted {gen['accepted']} ({gen['already_done']} already there), "
           f"rejected {gen['rejected']} {gen['rejected_by_reason']}", flush=True)
-    stage(2, "train every module (parser, depth x2, proposals, concepts, search prior)")
+    stage(2, "train every module (parser, depth x2, proposals, concepts, search priors)")
     train_cmd.run_all(Namespace(data=str(data), out=str(models), scale=args.scale,
                                 no_progress=False))
-    stage(3, f"evaluate ECL on valid_seen and valid_unseen ({args.eval_episodes} each)")
-    ev = Namespace(agent="ecl", split=["valid_seen", "valid_unseen"],
-                   episodes=args.eval_episodes, workers=args.workers, out=str(out),
-                   models=str(models), fusion="bayes", name=None, record=False,
-                   executor="local", size=args.size, json=False, no_progress=False)
-    evaluate_cmd.run(ev)
-    stage(4, "one Rerun recording of an ECL episode")
-    rec = Namespace(**{**vars(ev), "split": ["valid_unseen"], "episodes": 1, "record": True,
-                       "workers": 0, "out": str(out / "recordings_run")})
+    runs = [(a, "bayes") for a in agents]
+    if fusion_ablation:
+        runs += [(a, "max") for a in agents if a != "expert"]
+    stage(3, f"evaluate {', '.join(agents)} on {' and '.join(splits)} "
+             f"({args.eval_episodes} episodes each{', and max fusion' if fusion_ablation else ''})")
+    ev = None
+    for agent, fusion in runs:
+        ev = Namespace(agent=agent, split=list(splits), episodes=args.eval_episodes,
+                       workers=args.workers, out=str(out), models=str(models), fusion=fusion,
+                       name=None if fusion == "bayes" else f"{agent}-max", record=False,
+                       executor="local", size=args.size, json=False, no_progress=False)
+        evaluate_cmd.run(ev)
+    stage(4, f"one Rerun recording of an {agents[0]} episode")
+    rec = Namespace(**{**vars(ev), "agent": agents[0], "fusion": "bayes", "name": None,
+                       "split": [splits[-1]], "episodes": 1, "record": True, "workers": 0,
+                       "out": str(out / "recordings_run")})
     evaluate_cmd.run(rec)
-    rrds = sorted((out / "recordings_run" / "ecl" / "recordings").glob("*.rrd"))
+    rrds = sorted((out / "recordings_run" / agents[0] / "recordings").glob("*.rrd"))
     (out / "recordings").mkdir(parents=True, exist_ok=True)
     for f in rrds:
         f.replace(out / "recordings" / f.name)
     results = json.loads((out / "results.json").read_text())
     print(report.table1(results))
-    print(f"done in {(time.time() - t0) / 60:.1f} min: results {out / 'results.json'}, "
-          f"models {models}, recordings {out / 'recordings'} (watch: ecl view FILE.rrd)")
+    print(f"done in {(time.time() - t0) / 60:.1f} min: results {out / 'results.json'} and "
+          f"{out / 'results.md'}, models {models}, recordings {out / 'recordings'} "
+          f"(watch: ecl view FILE.rrd)")
+
+
+def cmd_demo(args) -> None:
+    """The closed loop on small defaults: ECL on valid_seen and valid_unseen."""
+    closed_loop(args, ["ecl"], ["valid_seen", "valid_unseen"], fusion_ablation=False)
+
+
+def cmd_paper(args) -> None:
+    """The full-size configuration: the paper's Table 1 on test_seen and test_unseen."""
+    closed_loop(args, ["ecl", "ecl-depth", "ecl-oracle"], ["test_seen", "test_unseen"],
+                fusion_ablation=True)
+
+
+def _add_loop_arguments(p, out: str, episodes: int, eval_episodes: int, scale: float) -> None:
+    p.add_argument("--out", default=out)
+    p.add_argument("--episodes", type=int, default=episodes, help="train demonstrations")
+    p.add_argument("--eval-episodes", type=int, default=eval_episodes, help="per split")
+    p.add_argument("--size", type=int, default=160, help="camera width = height")
+    p.add_argument("--scale", type=float, default=scale, help="scale every training budget")
+    p.add_argument("--workers", type=int, default=2)
 
 
 # --- parser -----------------------------------------------------------------------------
@@ -255,14 +285,12 @@ def build_parser() -> argparse.ArgumentParser:
     add_command(bench, "parser-accuracy", "parser exact match: generated and human",
                 parse_cmd.add_eval_arguments, func=parse_cmd.run_eval)
 
-    d = sub.add_parser("demo", help="the main job on built-in defaults")
-    d.add_argument("--out", default="runs/demo")
-    d.add_argument("--episodes", type=int, default=60, help="train demonstrations")
-    d.add_argument("--eval-episodes", type=int, default=10, help="per split")
-    d.add_argument("--size", type=int, default=160, help="camera width = height")
-    d.add_argument("--scale", type=float, default=1.0, help="scale every training budget")
-    d.add_argument("--workers", type=int, default=2)
+    d = sub.add_parser("demo", help="the closed loop on small defaults (~20 min)")
+    _add_loop_arguments(d, "runs/demo", episodes=60, eval_episodes=10, scale=1.0)
     d.set_defaults(func=cmd_demo)
+    pp = sub.add_parser("paper", help="the full-size configuration: Table 1 (hours)")
+    _add_loop_arguments(pp, "runs/paper", episodes=1000, eval_episodes=100, scale=6.0)
+    pp.set_defaults(func=cmd_paper)
     return ap
 
 

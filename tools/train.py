@@ -32,7 +32,8 @@ def _modules() -> dict:
                      train_perception.add_concepts_arguments, train_perception.run_concepts),
         "parser": ("instruction -> task type and arguments", parse_cmd.add_train_arguments,
                    parse_cmd.run_train),
-        "prior": ("the semantic search prior (averaged demo maps)", add_prior_arguments,
+        "prior": ("the search priors (averaged demo maps; where hidden things were kept)",
+                  add_prior_arguments,
                   run_prior),
     }
 
@@ -63,13 +64,17 @@ def add_arguments(train) -> None:
 def run_prior(args) -> dict:
     import torch
     from ecl_agent.registry import load_perception
+    from ecl_agent.container_prior import container_prior_from_demonstrations
     from ecl_agent.search_prior import prior_from_demonstrations
     torch.set_num_threads(1)
     perception = load_perception("ecl", Path(args.models))
     prior = prior_from_demonstrations(args.data, perception, max_trajectories=args.trajectories,
                                       progress=not args.no_progress)
     path = prior.save(Path(args.models) / "prior")
-    return {"prior": str(path), "trajectories": prior.count}
+    containers = container_prior_from_demonstrations(args.data)
+    cpath = containers.save(Path(args.models) / "prior")
+    return {"prior": str(path), "trajectories": prior.count, "container_prior": str(cpath),
+            "container_pairs": sum(sum(v.values()) for v in containers.counts.values())}
 
 
 def run_all(args) -> dict:

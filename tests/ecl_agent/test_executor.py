@@ -87,3 +87,62 @@ def test_oracle_agent_completes_an_episode(index):
     assert rec["success"], (rec["agent_events"], [a["action"] for a in rec["actions"]])
     assert rec["agent_events"][0]["event"] == "parsed"
     assert all(a.get("intent") in (None, a.get("target_class")) for a in rec["actions"])
+
+
+def test_held_region_keeps_a_near_door_apart_from_the_held_object():
+    from ecl_agent.perception import held_region
+    ranges = np.full((40, 40), 3.0, np.float32)
+    ranges[:, 20:] = 0.55  # an open fridge door filling the right half, near
+    ranges[24:34, 22:30] = 0.42  # the held object, at the hand
+    near = ranges < 0.65
+    region = held_region(ranges, near, (26, 29))
+    assert region is not None
+    assert region[28, 26] and not region[5, 35]  # the object, not the door
+    assert region.sum() < 0.25 * region.size
+    far = np.full((40, 40), 3.0, np.float32)
+    assert not held_region(far, far < 0.65, (26, 29)).any()  # nothing held in view
+
+
+def test_split_long_cuts_a_row_of_drawers_into_stretches():
+    from ecl_agent.executor import split_long
+    g = BEVGrid(0.0, 0.0, 0.05, (60, 60))
+    cells = np.array([[i, 10] for i in range(0, 36)])  # 1.8 m along x
+    inst = {"cells": cells, "centroid": (0.9, 0.525, 0.4), "bbox": (0.0, 0.5, 0.0, 1.8, 0.55, 0.8)}
+    parts = split_long(inst, g)
+    assert len(parts) == 3
+    assert sum(len(p["cells"]) for p in parts) == len(cells)
+    xs = [p["centroid"][0] for p in parts]
+    assert xs == sorted(xs) and xs[0] < 0.6 < xs[1] < 1.2 < xs[2]
+    short = {**inst, "bbox": (0.0, 0.5, 0.0, 0.5, 0.55, 0.8)}
+    assert split_long(short, g) == [short]
+
+
+def test_oracle_agent_looks_inside_a_closed_drawer_and_closes_it_again():
+    """The only fork of kitchen_0006_p1 starts in a closed drawer: mapping and exploring
+    cannot find it; the executor must open drawers, take it, and close the drawer."""
+    from ecl_sim.evaluation import Episode
+    from ecl_sim.expert import run_expert
+
+    scene = "kitchen_0006_p1"
+    task = {"task_type": "pick_and_place_simple", "object_target": "Fork",
+            "parent_target": "CounterTop", "mrecep_target": None, "toggle_target": None,
+            "object_sliced": False}
+    env = HouseholdEnv(width=160, height=160)
+    try:
+        env.reset(seed=1, options={"scene": scene, "task": task})
+        objs = env.sim.snapshot()["objects"]
+        forks = [o for o in objs.values() if o["cls"] == "Fork"]
+        assert len(forks) == 1 and objs[forks[0]["parent"]]["cls"] == "Drawer"
+        assert not objs[forks[0]["parent"]]["open"]
+        expert = run_expert(env, task)
+        ep = Episode("valid_seen", 0, scene, 1, task, "put the fork on the counter", (),
+                     expert["steps"], expert["goal_total"])
+        parser = ProgramOf()
+        parser.task = task
+        agent = ECLAgent(parser, OraclePerception(), access="oracle", name="ecl-oracle")
+        rec = run_episode(env, agent, ep)
+    finally:
+        env.close()
+    events = [e["event"] for e in rec["agent_events"]]
+    assert "look_inside" in events and "target_not_found" not in events
+    assert rec["success"] and rec["strict_success"], rec["agent_events"]

@@ -1,0 +1,99 @@
+"""Where hidden things are kept: which closed receptacle to open when a target is not in
+sight.
+
+Objects in a closed fridge, cabinet, drawer or microwave never show up on the map, so
+the semantic search prior alone cannot find them. The demonstrations say where such
+objects were found: whenever the expert opened a receptacle and then picked something
+up from it, that (object class, receptacle class) pair is counted. Counted from the
+demonstrations' own action log (``plan.low_actions``: which object was opened, which
+was picked up), never from any frame's labels. No training.
+
+:meth:`ContainerPrior.order` ranks the openable receptacle classes for a target: the
+ones it was found in most often first, then those that accept it (the receptacle's
+static affordances, as in the program templates), so the executor's last resort is
+to look inside every closed receptacle it has mapped.
+"""
+
+from __future__ import annotations
+
+import json
+from collections import Counter, defaultdict
+from pathlib import Path
+
+from ecl_sim.catalog import CATALOG
+from ecl_sim.files import write_text_atomic
+
+CONTAINER_FILE = "container_prior.json"
+OPENABLE = tuple(c for c, v in CATALOG.items() if v.openable and v.receptacle)
+
+
+def _cls(object_id: str) -> str:
+    return object_id.rsplit("_", 1)[0]
+
+
+def pairs_from_actions(low_actions: list[dict]) -> list[tuple[str, str]]:
+    """(picked class, receptacle class) for each pickup that directly follows an open."""
+    out, opened = [], None
+    for a in low_actions:
+        api = a.get("api_action", {})
+        name, oid = api.get("action"), api.get("object_id")
+        if name == "OpenObject" and oid:
+            opened = _cls(oid)
+        elif name == "PickupObject" and oid:
+            if opened is not None:
+                out.append((_cls(oid), opened))
+            opened = None
+        elif name in ("PutObject", "CloseObject"):
+            opened = None
+    return out
+
+
+class ContainerPrior:
+    def __init__(self, counts: dict[str, dict[str, int]] | None = None, trajectories: int = 0):
+        self.counts = {k: dict(v) for k, v in (counts or {}).items()}
+        self.trajectories = int(trajectories)
+
+    @classmethod
+    def from_trajectories(cls, traj_datas) -> "ContainerPrior":
+        counts: dict[str, Counter] = defaultdict(Counter)
+        n = 0
+        for traj in traj_datas:
+            n += 1
+            for obj, recep in pairs_from_actions(traj["plan"]["low_actions"]):
+                counts[obj][recep] += 1
+        return cls({k: dict(v) for k, v in counts.items()}, n)
+
+    def order(self, target: str) -> list[str]:
+        """Openable receptacle classes to look inside for ``target``, most likely first:
+        by the demonstrations' counts, then those whose affordances accept it."""
+        seen = self.counts.get(target, {})
+        ranked = sorted((c for c in OPENABLE if seen.get(c)), key=lambda c: (-seen[c], c))
+        accepting = [c for c in OPENABLE if c not in ranked and target in CATALOG[c].accepts]
+        return ranked + accepting
+
+    def save(self, run_dir) -> Path:
+        path = Path(run_dir) / CONTAINER_FILE
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(path, json.dumps({"trajectories": self.trajectories,
+                                            "counts": self.counts}, indent=1, sort_keys=True))
+        return path
+
+    @classmethod
+    def load(cls, run_dir) -> "ContainerPrior":
+        path = Path(run_dir) / CONTAINER_FILE
+        try:
+            data = json.loads(path.read_text())
+            counts = {str(k): {str(r): int(n) for r, n in v.items()}
+                      for k, v in data["counts"].items()}
+            return cls(counts, int(data["trajectories"]))
+        except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
+            raise ValueError(f"{path}: not a container prior ({e})") from None
+
+
+def container_prior_from_demonstrations(data_root, split: str = "train") -> ContainerPrior:
+    from ecl_sim import dataset as ds
+    from ecl_sim.torch_dataset import Frames
+
+    frames = Frames(data_root, split, masks=False)
+    return ContainerPrior.from_trajectories(
+        ds.load_trajectory(d, verify=False) for d in frames.index.dirs)

@@ -1,0 +1,46 @@
+"""The container prior: where hidden objects were found in the demonstrations."""
+
+from __future__ import annotations
+
+import pytest
+
+from ecl_agent.container_prior import OPENABLE, ContainerPrior, pairs_from_actions
+from ecl_sim.catalog import CATALOG
+
+
+def _act(name, oid):
+    return {"api_action": {"action": name, "object_id": oid}}
+
+
+def test_pairs_count_only_pickups_right_after_an_open():
+    low = [_act("OpenObject", "Fridge_0"), _act("PickupObject", "Egg_1"),
+           _act("CloseObject", "Fridge_0"),
+           _act("OpenObject", "Drawer_3"), _act("CloseObject", "Drawer_3"),
+           _act("PickupObject", "Knife_0"),  # the drawer was closed again: not from it
+           _act("OpenObject", "Cabinet_2"), _act("PutObject", "Cabinet_2"),
+           _act("PickupObject", "Cup_0")]  # a put came between: not from it
+    assert pairs_from_actions(low) == [("Egg", "Fridge")]
+
+
+def test_order_ranks_counts_then_affordances():
+    trajs = [{"plan": {"low_actions": [_act("OpenObject", "Microwave_0"),
+                                       _act("PickupObject", "Egg_0")]}}] * 2
+    trajs.append({"plan": {"low_actions": [_act("OpenObject", "Cabinet_0"),
+                                           _act("PickupObject", "Egg_0")]}})
+    prior = ContainerPrior.from_trajectories(trajs)
+    assert prior.trajectories == 3
+    order = prior.order("Egg")
+    assert order[:2] == ["Microwave", "Cabinet"]
+    assert "Fridge" in order[2:]  # accepts eggs, never seen holding one
+    assert ContainerPrior().order("Egg") == [c for c in OPENABLE if "Egg" in CATALOG[c].accepts]
+    assert ContainerPrior().order("Sink") == []
+
+
+def test_save_load_round_trip_and_corrupt_file(tmp_path):
+    prior = ContainerPrior({"Egg": {"Fridge": 3}}, trajectories=5)
+    path = prior.save(tmp_path)
+    back = ContainerPrior.load(tmp_path)
+    assert back.counts == prior.counts and back.trajectories == 5
+    path.write_text("{not json")
+    with pytest.raises(ValueError, match="container_prior.json"):
+        ContainerPrior.load(tmp_path)
