@@ -546,13 +546,22 @@ class EpisodeRecorder:
         return self._lut_table
 
     def _depth(self, entity: str, depth, colormap: str = "turbo",
-               max_depth: float = DEPTH_DISPLAY_MAX) -> None:
+               max_depth: float = DEPTH_DISPLAY_MAX, encoded: bool = False) -> None:
+        """Log a depth image; ``encoded``: as a 16-bit millimetre PNG (an agent's
+        estimates: a third of the raw size, at the dataset's precision)."""
+        encoded = encoded and self.depth_format == "u16"
+        kind = rr.EncodedDepthImage if encoded else rr.DepthImage
         if entity not in self._styled:  # colormap and range once, static
             self._styled.add(entity)
             native = 1.0 if self.depth_format == "f32" else 1000.0  # depth_range is in
-            self.stream.log(entity, rr.DepthImage.from_fields(      # the image's own units
+            self.stream.log(entity, kind.from_fields(               # the image's own units
                 colormap=colormap, depth_range=(0.0, max_depth * native)), static=True)
-        self.stream.log(entity, self._depth_image(depth))
+        if encoded:
+            ok, png = cv2.imencode(".png", quantize_mm(np.asarray(depth, dtype=np.float32)))
+            self.stream.log(entity, rr.EncodedDepthImage(png.tobytes(), media_type="image/png",
+                                                         meter=1000.0))
+        else:
+            self.stream.log(entity, self._depth_image(depth))
 
     def _depth_image(self, depth) -> rr.DepthImage:
         depth = np.asarray(depth, dtype=np.float32)
@@ -563,10 +572,10 @@ class EpisodeRecorder:
     def _log_agent_images(self, layers: dict, shape) -> None:
         s = self.stream
         if layers.get("depth") is not None:
-            self._depth(DEPTH_EST, layers["depth"])
+            self._depth(DEPTH_EST, layers["depth"], encoded=True)
         if layers.get("depth_sigma") is not None:
             sigma = np.asarray(layers["depth_sigma"], dtype=np.float32)
-            self._depth(DEPTH_SIGMA, sigma, colormap="viridis",
+            self._depth(DEPTH_SIGMA, sigma, colormap="viridis", encoded=True,
                         max_depth=max(float(np.nanmax(sigma, initial=0.0)), 0.05))
         if layers.get("concept_mask") is not None:
             s.log(MASK_CONCEPTS, rr.SegmentationImage(
@@ -684,6 +693,7 @@ _IMAGE_ARCHETYPES = {  # archetype -> (buffer component, format component)
     "DepthImage": ("DepthImage:buffer", "DepthImage:format"),
     "SegmentationImage": ("SegmentationImage:buffer", "SegmentationImage:format"),
     "EncodedImage": ("EncodedImage:blob", None),
+    "EncodedDepthImage": ("EncodedDepthImage:blob", None),
 }
 
 
@@ -709,6 +719,15 @@ def _decode_image(kind: str, cells: dict, static: dict) -> np.ndarray:
         if img is None:
             raise ValueError("undecodable EncodedImage blob")
         return img[:, :, ::-1].copy() if img.ndim == 3 else img
+    if kind == "EncodedDepthImage":
+        blob = np.asarray(get("EncodedDepthImage:blob").values.to_numpy(zero_copy_only=False),
+                          dtype=np.uint8)
+        img = cv2.imdecode(blob, cv2.IMREAD_UNCHANGED)
+        if img is None:
+            raise ValueError("undecodable EncodedDepthImage blob")
+        meter = get("EncodedDepthImage:meter")
+        meter = 1000.0 if meter is None else float(meter.as_py())
+        return img.astype(np.float32) / np.float32(meter)
     buf_name, fmt_name = _IMAGE_ARCHETYPES[kind]
     fmt = get(fmt_name).as_py()
     w, h = int(fmt["width"]), int(fmt["height"])

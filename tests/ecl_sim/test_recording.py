@@ -106,8 +106,8 @@ EXPECTED = {
                       "Transform3D:translation", "Transform3D:mat3x3"},
     "/world/camera/rgb": {"EncodedImage:blob", "EncodedImage:media_type"},
     "/world/camera/depth": {"DepthImage:buffer", "DepthImage:format", "DepthImage:meter"},
-    "/world/camera/depth_est": {"DepthImage:buffer"},
-    "/world/camera/depth_sigma": {"DepthImage:buffer"},
+    "/world/camera/depth_est": {"EncodedDepthImage:blob"},
+    "/world/camera/depth_sigma": {"EncodedDepthImage:blob"},
     "/world/camera/masks/gt": {"SegmentationImage:buffer", "SegmentationImage:format"},
     "/world/camera/masks/concepts": {"SegmentationImage:buffer"},
     "/world/trajectory/path": {"LineStrips3D:strips"},
@@ -140,6 +140,9 @@ def test_episode_recording_roundtrip(tmp_path, episode):
     assert r["frames"] == n and r["steps"] == list(range(n))
     assert r["rows"]["/world/camera/rgb"] == n and r["rows"]["/world/camera/depth"] == n
     assert r["rows"]["/world/camera/depth_est"] == len(range(1, n, 2))
+    est = r["depth"](1, "/world/camera/depth_est")  # a 16-bit PNG, back at mm precision
+    assert est.dtype == np.float32 and np.abs(est - episode[1][0]["depth"] * 1.02).max() <= 6e-4
+    assert np.abs(r["depth"](1, "/world/camera/depth_sigma") - 0.05).max() <= 6e-4
     for k, (obs, info, _) in enumerate(episode):
         depth = r["depth"](k)
         assert depth.shape == (SIZE, SIZE) and depth.dtype == np.float32
