@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import re
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -327,12 +328,38 @@ def _same_up_to_ambiguity(pred: dict, gold: dict) -> bool:
                for k in TASK_KEYS)
 
 
-def evaluate(model: ParserModel, examples: list[dict], max_failures: int = 50) -> dict:
+def term_breakdown(texts: list[str], hits: list[bool], terms: tuple[str, ...]) -> dict:
+    """Exact match per ``term`` over the texts containing it (whole words, plurals too,
+    any case), and
+    over the texts containing none of ``terms``:
+    ``{"per_term": {term: {"n", "exact_match"}}, "n_without_terms", "exact_match_without_terms"}``
+    (terms no text contains are left out)."""
+    patterns = {t: re.compile(rf"\b{re.escape(t)}(s|es)?\b") for t in terms}
+    per_term: dict[str, list[bool]] = {}
+    without: list[bool] = []
+    for text, hit in zip(texts, hits):
+        low, found = text.lower(), False
+        for t, pat in patterns.items():
+            if pat.search(low):
+                per_term.setdefault(t, []).append(hit)
+                found = True
+        if not found:
+            without.append(hit)
+    return {"per_term": {t: {"n": len(v), "exact_match": float(np.mean(v))}
+                         for t, v in per_term.items()},
+            "n_without_terms": len(without),
+            "exact_match_without_terms": float(np.mean(without)) if without else None}
+
+
+def evaluate(model: ParserModel, examples: list[dict], max_failures: int = 50,
+             terms: tuple[str, ...] | None = None) -> dict:
     """Exact match (type and every argument) and per-field accuracy over ``examples``.
 
     Returns ``{"n", "exact_match", "exact_match_lenient" (see
     :func:`_same_up_to_ambiguity`), "per_field": {field: acc}, "per_type": {type: acc},
-    "mean_confidence", "failures": [{"text", "expected", "predicted", "confidence"}]}``.
+    "mean_confidence", "failures": [{"text", "expected", "predicted", "confidence"}]}``;
+    with ``terms`` (e.g. :data:`ecl_sim.language.UNSEEN_ONLY_TERMS`) also
+    :func:`term_breakdown`'s keys.
     """
     examples = check_examples(examples)
     preds = model.parse_batch([e["text"] for e in examples])
@@ -354,6 +381,7 @@ def evaluate(model: ParserModel, examples: list[dict], max_failures: int = 50) -
         "mean_confidence": float(np.mean([p["confidence"] for p in preds])),
         "failures": failures[:max_failures],
         "n_failures": len(failures),
+        **(term_breakdown([e["text"] for e in examples], hits, tuple(terms)) if terms else {}),
     }
 
 
@@ -403,9 +431,9 @@ def _optimizer(net: ParserNet, cfg: TrainConfig) -> torch.optim.Optimizer:
 
 
 def _default_examples(out_dir: Path, progress: bool) -> list[dict]:
-    from ecl_agent.parser_data import DEFAULT_TRAIN_EXAMPLES, cached_examples
+    from ecl_agent.parser_data import DEFAULT_TRAIN_EXAMPLES, TRAIN_CATALOG_SHARE, cached_examples
     return cached_examples(out_dir / "cache", "train", DEFAULT_TRAIN_EXAMPLES,
-                           progress=progress)
+                           progress=progress, catalog_share=TRAIN_CATALOG_SHARE)
 
 
 def _step_batch(step, examples, negatives, cfg, model_cfg, tokenizer):

@@ -54,7 +54,8 @@ ARG_FIELDS: tuple[str, ...] = ("object_target", "parent_target", "mrecep_target"
 HUMAN_SOURCES: tuple[str, ...] = ("human", "refined", "paraphrase")
 DEFAULT_TRAIN_EXAMPLES = 20000
 DEFAULT_HELDOUT_EXAMPLES = 2000
-GENERATOR_VERSION = "1"  # part of the cache key of generated examples
+TRAIN_CATALOG_SHARE = 0.25  # share of training examples drawn from catalog_tasks()
+GENERATOR_VERSION = "2"  # part of the cache key of generated examples
 
 
 # --------------------------------------------------------------------------------------
@@ -71,6 +72,21 @@ class _SceneTasks:
             raise ValueError(f"split {split!r}: no scenes")
         self._cache: dict[str, tuple[dict[str, list[dict]], str]] = {}
         self._with: dict[str, list[str]] = {}
+        self._where: dict[str, dict[str, list[str]]] = {}
+
+    def locations(self, scene_id: str) -> dict[str, list[str]]:
+        """{object class: classes of the receptacles its instances start in} of a scene."""
+        if scene_id not in self._where:
+            from ecl_sim.splits import load_scene
+            spec = load_scene(scene_id)
+            cls_of = {t.id: t.cls for t in spec.things()}
+            where: dict[str, list[str]] = {}
+            for o in spec.objects:
+                rec = cls_of.get(o.receptacle)
+                if rec is not None and rec not in where.get(o.cls, []):
+                    where.setdefault(o.cls, []).append(rec)
+            self._where[scene_id] = where
+        return self._where[scene_id]
 
     def scenes_with(self, task_type: str) -> list[str]:
         """The scenes with at least one feasible task of ``task_type``."""
@@ -97,9 +113,62 @@ def _scene_tasks(split: str) -> _SceneTasks:
     return _SceneTasks(split)
 
 
-def _one_example(tasks: _SceneTasks, i: int, seed: int, language_split: str) -> dict | None:
-    from ecl_sim.language import describe
+@functools.cache
+def catalog_tasks() -> dict[str, list[dict]]:
+    """Every task the catalog's rules allow (:func:`ecl_sim.tasks.validate_task`), by
+    type, in a fixed order -- also those no scene of a split makes feasible (a Fork in a
+    Mug, a roll on the toilet paper holder), which a parser must still read."""
+    from itertools import product
+
+    from ecl_sim.catalog import CATALOG, LAMPS
+    objs = sorted(c for c in CATALOG if CATALOG[c].kind == "small")
+    parents = sorted(c for c in CATALOG if CATALOG[c].kind == "fixture" and CATALOG[c].receptacle)
+    mreceps = sorted(c for c in CATALOG if CATALOG[c].movable_receptacle)
+    options = {"parent_target": parents, "mrecep_target": mreceps, "toggle_target": list(LAMPS)}
+    needs = {"look_at_obj_in_light": ("toggle_target",),
+             "pick_and_place_with_movable_recep": ("parent_target", "mrecep_target")}
+    out: dict[str, list[dict]] = {}
+    for tt in TASK_TYPES:
+        need = needs.get(tt, ("parent_target",))
+        choices = [options[f] if f in need else [None] for f in ARG_FIELDS[1:]]
+        for obj, sliced, (parent, mrecep, lamp) in product(objs, (False, True), product(*choices)):
+            task = {"task_type": tt, "object_target": obj, "parent_target": parent,
+                    "mrecep_target": mrecep, "toggle_target": lamp, "object_sliced": sliced}
+            try:
+                out.setdefault(tt, []).append(validate_task(task))
+            except TaskError:
+                pass
+    return out
+
+
+def _catalog_example(i: int, seed: int, language_split: str) -> dict:
+    """Example ``i`` drawn from :func:`catalog_tasks` (no scene; a random knife, a
+    random start receptacle that accepts the object, random referring attributes)."""
+    from ecl_sim.catalog import CATALOG, KNIVES
+    from ecl_sim.language import describe, referring_details
     from ecl_sim.programs import build_program
+    rng = np.random.default_rng([seed, i, 1])
+    task_type = TASK_TYPES[int(rng.integers(len(TASK_TYPES)))]
+    combos = catalog_tasks()[task_type]
+    task = dict(combos[int(rng.integers(len(combos)))])
+    knife = KNIVES[int(rng.integers(len(KNIVES)))]
+    obj = task["object_target"]
+    holders = sorted(c for c in CATALOG if CATALOG[c].kind == "fixture" and CATALOG[c].receptacle
+                     and obj in CATALOG[c].accepts)
+    start = holders[int(rng.integers(len(holders)))] if holders else None
+    details = referring_details(task, rng, location=start)
+    program = build_program(task, knife=knife)
+    text = describe(task, program, rng, split=language_split, details=details)["task_desc"]
+    return {"text": text, "task": validate_task(task), "scene_id": None,
+            "source": f"{language_split}-catalog"}
+
+
+def _one_example(tasks: _SceneTasks, i: int, seed: int, language_split: str,
+                 catalog_share: float = 0.0) -> dict | None:
+    from ecl_sim.language import describe, referring_details
+    from ecl_sim.programs import build_program
+    if catalog_share > 0 and np.random.default_rng([seed, i, 2]).random() < catalog_share:
+        return _catalog_example(i, seed, language_split)
     rng = np.random.default_rng([seed, i])
     task_type = TASK_TYPES[int(rng.integers(len(TASK_TYPES)))]
     scenes = tasks.scenes_with(task_type)
@@ -110,19 +179,29 @@ def _one_example(tasks: _SceneTasks, i: int, seed: int, language_split: str) -> 
     combos = by_type[task_type]
     task = dict(combos[int(rng.integers(len(combos)))])
     program = build_program(task, knife=knife)
-    text = describe(task, program, rng, split=language_split)["task_desc"]
+    # Where the object starts in this scene, so the goal may say "from the counter".
+    obj = task["object_target"]
+    starts = tasks.locations(scene_id).get(obj, [])
+    start = starts[int(rng.integers(len(starts)))] if starts else None
+    details = referring_details(task, rng, location=start)
+    text = describe(task, program, rng, split=language_split, details=details)["task_desc"]
     return {"text": text, "task": validate_task(task), "scene_id": scene_id,
             "source": language_split}
 
 
 def generate_examples(split: str, n: int, seed: int = 0, language_split: str | None = None,
-                      progress: bool = False) -> list[dict]:
+                      progress: bool = False, catalog_share: float = 0.0) -> list[dict]:
     """``n`` goal instructions for feasible tasks of ``split``'s scenes.
 
     ``language_split`` (default ``split``) picks the grammar pool: unseen splits may use
     unseen-only words and shapes. An index whose task type is feasible in no scene of
-    the split yields no example, so fewer than ``n`` may then come back.
+    the split yields no example, so fewer than ``n`` may then come back. A
+    ``catalog_share`` of the indices (decided per index by its own seeded draw) instead
+    phrase a task drawn from :func:`catalog_tasks` (training uses
+    :data:`TRAIN_CATALOG_SHARE`; held-out sets use none).
     """
+    if not 0.0 <= catalog_share <= 1.0:
+        raise ValueError(f"catalog_share: expected a share in [0, 1], got {catalog_share!r}")
     from ecl_sim.splits import SPLITS
     if split not in SPLITS:
         raise ValueError(f"split: unknown split {split!r}; expected one of {list(SPLITS)}")
@@ -134,7 +213,7 @@ def generate_examples(split: str, n: int, seed: int = 0, language_split: str | N
     if progress:
         from tqdm import tqdm
         indices = tqdm(indices, desc=f"examples {split}", unit="ex")
-    out = [_one_example(tasks, i, seed, language_split) for i in indices]
+    out = [_one_example(tasks, i, seed, language_split, catalog_share) for i in indices]
     return [e for e in out if e is not None]
 
 
@@ -153,14 +232,17 @@ def grammar_fingerprint() -> str:
 
 
 def cached_examples(cache_dir: str | Path, split: str, n: int, seed: int = 0,
-                    language_split: str | None = None, progress: bool = False) -> list[dict]:
+                    language_split: str | None = None, progress: bool = False,
+                    catalog_share: float = 0.0) -> list[dict]:
     """:func:`generate_examples`, stored in ``cache_dir`` as JSON (atomic write)."""
     language_split = language_split or split
-    name = f"{split}-{language_split}-n{int(n)}-s{int(seed)}-{grammar_fingerprint()}.json"
+    share = f"-c{catalog_share:g}" if catalog_share else ""
+    name = (f"{split}-{language_split}-n{int(n)}-s{int(seed)}{share}-"
+            f"{grammar_fingerprint()}.json")
     path = Path(cache_dir) / name
     if path.is_file():
         return json.loads(path.read_text())
-    examples = generate_examples(split, n, seed, language_split, progress)
+    examples = generate_examples(split, n, seed, language_split, progress, catalog_share)
     write_text_atomic(path, json.dumps(examples))
     return examples
 

@@ -93,7 +93,8 @@ _NOUNS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "Fridge": (("fridge",), ("refrigerator",)),
     "Microwave": (("microwave", "oven"), ("microwave oven",)),
     "StoveBurner": (("stove", "burner", "stove burner", "stovetop"), ("cooktop",)),
-    "Cabinet": (("cabinet", "cupboard", "storage cabinet"), ()),
+    "Cabinet": (("cabinet", "cupboard", "storage cabinet", "cabinet under the sink",
+                 "cupboard below the sink"), ()),
     "Drawer": (("drawer", "kitchen drawer"), ()),
     "Shelf": (("shelf", "shelving"), ("ledge",)),
     "GarbageCan": (("garbage can", "trash can", "bin", "trash", "garbage", "trash bin",
@@ -111,7 +112,8 @@ _NOUNS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
 }
 
 # Slices are named after their whole ("slice of apple"); {n} is the whole's first noun.
-_SLICE_FORMS = (("{n} slice", "slice of {n}", "sliced {n}", "piece of {n}"), ("{n} piece",))
+_SLICE_FORMS = (("{n} slice", "slice of {n}", "sliced {n}", "piece of {n}", "chunk of {n}",
+                 "section of {n}", "cut {n}"), ("{n} piece",))
 
 # Phrases deliberately shared by several classes (people say "lamp" for either lamp);
 # every other phrase names exactly one class. The parser can use this to disambiguate.
@@ -121,6 +123,42 @@ AMBIGUOUS_PHRASES = {
     "knife": ("Knife", "ButterKnife"),
     "towel": ("HandTowel", "Towel"),
 }
+
+
+# Referring attributes (colour, material, size; position for fixtures) that a caller may
+# give as ``details[cls]["color"]`` (see :func:`referring_details`): the grammar then
+# says "the yellow mug", "the bottom drawer".
+OBJECT_ATTRIBUTES = ("white", "yellow", "black", "green", "red", "blue", "brown", "grey",
+                     "pink", "orange", "purple", "silver", "dark", "light blue", "large",
+                     "small", "big", "little", "round", "metal", "wooden", "plastic", "empty",
+                     "tall", "short")
+PLACE_ATTRIBUTES = ("white", "black", "brown", "grey", "wooden", "round", "square", "small",
+                    "large", "left", "right", "bottom", "top", "middle", "corner", "far",
+                    "nearest", "kitchen", "dark")
+
+
+def referring_details(task: dict, rng: np.random.Generator, location: str | None = None,
+                      rate: float = 0.5) -> dict:
+    """Random referring detail for ``task``'s classes, as :func:`describe` takes it:
+    each of object, movable receptacle and parent gets an attribute with chance
+    ``rate`` (:data:`OBJECT_ATTRIBUTES` / :data:`PLACE_ATTRIBUTES`); ``location`` (the
+    class the object starts in) is passed on for the object. For training text only:
+    the attributes are invented, not read from a scene."""
+    out: dict[str, dict] = {}
+    obj = task.get("object_target")
+    for key, pool in (("object_target", OBJECT_ATTRIBUTES), ("mrecep_target", OBJECT_ATTRIBUTES),
+                      ("parent_target", PLACE_ATTRIBUTES)):
+        cls = task.get(key)
+        if cls is None or cls in out:
+            continue
+        d = {}
+        if rng.random() < rate:
+            d["color"] = _pick(rng, pool)
+        if key == "object_target" and location is not None and location != cls:
+            d["location"] = location
+        if d:
+            out[cls] = d
+    return out
 
 
 def _slice_nouns(cls: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
@@ -205,7 +243,7 @@ def _indefinite(phrase: str, mass_article: str = "some") -> str:
 
 _VERBS: dict[str, tuple[str, ...]] = {
     "put": ("put", "put", "place", "set", "drop", "lay"),
-    "move": ("move", "bring", "take", "carry"),
+    "move": ("move", "bring", "take", "carry", "return"),
     "pick": ("pick up", "pick up", "grab", "take", "get", "retrieve"),
     "store": ("store", "put away", "stash", "keep"),
     "throw": ("throw away", "throw out", "discard", "get rid of"),
@@ -293,14 +331,17 @@ _PLACE_IMPERATIVE = (
     "{move} {the_st_obj} to {the_recep}",
     "{move} {a_st_obj} {src} to {the_recep}",
     "{put} {the_st_obj} {src} {prep} {the_recep}",
+    "{move} {the_st_obj} {src} to {the_recep}",
+    "{pick} {the_st_obj} {src} and {put} {it} {prep} {the_recep}",
 )
 _PLACE_TERSE = ("{st_obj} {at} {recep}", "{st_obj} to {recep}", "{a_st_obj} {at} {the_recep}",
-                "{st_obj} {at} the {recep}")
+                "{st_obj} {at} the {recep}", "{move} {st_obj} {src_bare} to {recep}",
+                "{st_obj} {src_bare} to the {recep}")
 _PLACE_GOAL_FIRST = (
     "{the_st_obj} should end up {at} {the_recep}",
     "{a_st_obj} go{es} {at} {the_recep}",
     "{the_st_obj} belong{s} {at} {the_recep}",
-    "{the_obj} need{s} to be {put_pp} {prep} {the_recep}",
+    "{the_st_obj} need{s} to be {put_pp} {prep} {the_recep}",
     "{the_recep} should have {a_st_obj} {in_it}",
 )
 _PLACE_I_WANT = ("I need {a_st_obj} {at} {the_recep}", "I want {a_st_obj} {at} {the_recep}",
@@ -394,7 +435,9 @@ _CLAUSES: dict[str, tuple[str, ...]] = {
     "slice": ("{slice} {the_whole}", "{slice} {the_whole} with {a_knife}",
               "{slice} {the_whole} using {the_knife}", "cut {the_whole} into slices"),
     "pick": ("{pick} {ref}", "{pick} {ref} {src}"),
-    "state": ("{st_verb} {ref}", "{st_verb} {ref} {st_where}"),
+    "state": ("{st_verb} {ref}", "{st_verb} {ref} {st_where}", "{st_verb} {ref} {st_where}",
+              "{put} {ref} in {st_device} and take {it} out again",
+              "{put} {ref} in {st_device} to {st_verb} {it}"),
     "put": ("{put} {ref} {prep} {the_recep}", "{move} {ref} to {the_recep}",
             "{put} {ref} down {prep} {the_recep}"),
     "mput": ("{put} {ref} {mprep} {a_mrecep}", "{put} {ref} {mprep} {the_mrecep}"),
@@ -404,7 +447,7 @@ _CLAUSES: dict[str, tuple[str, ...]] = {
     "look": ("{look} {ref}", "{look} {ref} {light}"),
 }
 _JOIN2 = ("{0} and {1}", "{0}, then {1}", "{0} and then {1}", "first {0}, then {1}",
-          "{0}, and {1}", "{0} then {1}")
+          "{0}, and {1}", "{0} then {1}", "{0} as well as {1}")
 _JOIN3 = ("{0}, {1} and {2}", "{0}, {1}, then {2}", "first {0}, then {1}, and finally {2}",
           "{0}, {1}, and then {2}")
 
@@ -697,13 +740,14 @@ class _Realiser:
         """"the red mug", "a clean mug", "both apples", "a pair of heated apples"."""
         words = " ".join(w for w in (adj, self.bare(cls, plural_form=two)) if w)
         if two:
-            quant = ("the two", "both", "both of the", "the two") if definite else \
-                ("two", "two", "a pair of", "2")
-            return f"{_pick(self.rng, quant)} {words}"
+            quant = ("the two", "both", "both of the", "the two", "the") if definite else \
+                ("two", "two", "a pair of", "2", "")
+            return f"{_pick(self.rng, quant)} {words}".strip()
         return "the " + words if definite else _indefinite(words)
 
     def the_place(self, cls: str) -> str:
-        return "the " + self.noun(cls)
+        colour = self.detail(cls)[0] if CATALOG[cls].kind == "fixture" else None
+        return "the " + (f"{colour} " if colour else "") + self.noun(cls)
 
     def place_phrase(self, cls: str | None, lead: str) -> str:
         """"from the counter" (lead="from") or "on the counter" (lead="at"); "" if unknown."""
@@ -745,6 +789,7 @@ class _Realiser:
             "st_adj": lambda s: _pick(rng, self.options(_STATE_ADJ, t.state, _UNSEEN_ADJ))
             if t.state else "",
             "st_where": lambda s: _pick(rng, ("", "in " + self.the_place(self.device[t.state]))),
+            "st_device": lambda s: self.the_place(self.device[t.state]),
             "it": lambda s: "them" if two else "it",
             "is": lambda s: "are" if two else "is",
             "s": lambda s: "" if two else "s",
@@ -770,6 +815,8 @@ class _Realiser:
             "the_knife": lambda s: self.the_place(self.knife),
             "a_knife": lambda s: _indefinite(self.noun(self.knife)),
             "src": lambda s: self.place_phrase(self.src_class(), "from"),
+            "src_bare": lambda s: f"from {self.noun(self.src_class())}" if self.src_class()
+            else "",
         }
 
     def slot(self, key: str, slots: _Slots) -> str:

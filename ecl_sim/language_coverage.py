@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ecl_sim.catalog import CATALOG
-from ecl_sim.language import describe, object_phrases, plural
+from ecl_sim.language import describe, object_phrases, plural, referring_details
 
 HUMAN_SET = "alfred_valid_seen_human.json"
 SHAPES = ("imperative", "sequence", "gerund", "polite", "terse", "goal_first", "i_want", "other")
@@ -326,15 +326,18 @@ def _usable(entries: list[dict]) -> tuple[list[tuple[dict, dict, list[dict]]], C
     return used, skipped
 
 
-def _grammar_sample(used, samples_per_task: int, seed: int) -> dict:
-    """Words the grammar produces for these tasks: by pool, goal-only, and goal shapes."""
+def _grammar_sample(used, samples_per_task: int, seed: int, details: bool = True) -> dict:
+    """Words the grammar produces for these tasks: by pool, goal-only, and goal shapes.
+    ``details``: with random referring attributes (:func:`referring_details`), as the
+    parser's training text has them."""
     rng = np.random.default_rng(seed)
     vocab = {"seen": set(), "unseen": set(), "goal": set()}
     shapes: Counter = Counter()
     for _, task, plan in used:
         for pool, split in (("seen", "train"), ("unseen", "valid_unseen")):
             for _ in range(samples_per_task):
-                out = describe(task, plan, rng, split)
+                extra = referring_details(task, rng) if details else None
+                out = describe(task, plan, rng, split, details=extra)
                 shapes[classify_shape(out["task_desc"])] += 1
                 goal = tokenize(out["task_desc"])
                 vocab["goal"].update(goal)
@@ -358,18 +361,22 @@ def _human_sample(used) -> dict:
     return {"tokens": tokens, "shapes": shapes, "covered": covered, "missing": missing}
 
 
-def measure(human_path, samples_per_task: int = 20, seed: int = 0) -> dict:
+def measure(human_path, samples_per_task: int = 20, seed: int = 0, details: bool = True) -> dict:
     """Coverage of the human set by the grammar (plain JSON-able dict; see module doc).
 
     ``samples_per_task`` descriptions are generated per task in each pool (``train`` for
     seen, ``valid_unseen`` for unseen), all from one generator seeded with ``seed``, with
-    no referring details (the set has no ground-truth colours). Headline figures
-    (``token_coverage``, ``type_coverage``, ``missing_words``) are for the crowd-written
+    random referring attributes (colours, materials, positions:
+    :func:`ecl_sim.language.referring_details`, as the parser trains on; the set has
+    no ground-truth colours to give); ``details=False`` measures the bare grammar.
+    Headline figures (``token_coverage``, ``type_coverage``, ``missing_words``) are for
+    the crowd-written
     instructions; ``by_source`` repeats them for the refined instruction and the
     paraphrases; ``token_coverage_seen_pool`` counts only seen-split text."""
     entries = json.loads(Path(human_path).read_text())
     used, skipped = _usable(entries)
-    grammar, human = _grammar_sample(used, samples_per_task, seed), _human_sample(used)
+    grammar = _grammar_sample(used, samples_per_task, seed, details)
+    human = _human_sample(used)
     crowd, vocab = human["tokens"]["human"], grammar["all"]
     token_cov, type_cov = _coverage(crowd, vocab)
     n_cov, n_miss = sum(human["covered"].values()), sum(human["missing"].values())
@@ -379,6 +386,7 @@ def measure(human_path, samples_per_task: int = 20, seed: int = 0) -> dict:
         "tasks_skipped": sum(skipped.values()),
         "skip_reasons": dict(skipped.most_common()),
         "samples_per_task": samples_per_task,
+        "referring_details": details,
         "human_tokens": sum(crowd.values()),
         "human_types": len(crowd),
         "token_coverage": round(token_cov, 4),

@@ -50,6 +50,9 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--examples", type=int, default=None,
                    help="generated training instructions (default 20000)")
+    p.add_argument("--catalog-share", type=float, default=None,
+                   help="share of training instructions for catalog tasks no train scene "
+                        "makes feasible (default 0.25)")
     p.add_argument("--train-layers", type=int, default=2)
     p.add_argument("--mask-rate", type=float, default=0.15,
                    help="share of word pieces masked in training (augmentation)")
@@ -62,9 +65,12 @@ def run_train(args) -> dict:
     from ecl_agent.parser_data import cached_examples
     _threads()
     examples = None
-    if args.examples is not None:
-        examples = cached_examples(Path(args.out) / "cache", "train", args.examples,
-                                   progress=not args.no_progress)
+    if args.examples is not None or args.catalog_share is not None:
+        from ecl_agent.parser_data import DEFAULT_TRAIN_EXAMPLES, TRAIN_CATALOG_SHARE
+        share = TRAIN_CATALOG_SHARE if args.catalog_share is None else args.catalog_share
+        examples = cached_examples(Path(args.out) / "cache", "train",
+                                   args.examples or DEFAULT_TRAIN_EXAMPLES,
+                                   progress=not args.no_progress, catalog_share=share)
     summary = train_parser(args.out, examples=examples, steps=args.steps, seed=args.seed,
                            progress=not args.no_progress, train_layers=args.train_layers,
                            batch_size=args.batch_size, mask_rate=args.mask_rate)
@@ -196,7 +202,8 @@ def run_eval(args) -> dict:
     _threads()
     model = ParserModel.load(args.model)
     heldout = held_out_examples(args.model, args.heldout)
-    report = {"heldout_test_unseen": evaluate(model, heldout)}
+    from ecl_sim.language import UNSEEN_ONLY_TERMS
+    report = {"heldout_test_unseen": evaluate(model, heldout, terms=UNSEEN_ONLY_TERMS)}
     human_path = Path(args.human) if args.human else human_set_path()
     if human_path.is_file():
         examples, skipped = load_human_set(human_path)
@@ -219,6 +226,12 @@ def run_eval(args) -> dict:
             if isinstance(v, dict) and "exact_match" in v:
                 print(f"{k:24s} n={v['n']:5d}  exact match {v['exact_match']:.4f}  "
                       f"(up to lamp/knife/towel ambiguity {v['exact_match_lenient']:.4f})")
+        held = brief["heldout_test_unseen"]
+        if held.get("exact_match_without_terms") is not None:
+            print(f"heldout without unseen-only terms n={held['n_without_terms']:5d}  "
+                  f"exact match {held['exact_match_without_terms']:.4f}")
+        for term, v in sorted(held.get("per_term", {}).items(), key=lambda kv: kv[1]["exact_match"]):
+            print(f"  unseen-only {term!r:24s} n={v['n']:4d}  exact match {v['exact_match']:.3f}")
         if "human_tasks" in brief:
             print(f"human set: {brief['human_tasks']} tasks used, "
                   f"{brief['human_skipped_tasks']} skipped (classes or rules the catalog lacks)")

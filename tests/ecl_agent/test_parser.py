@@ -238,3 +238,13 @@ def test_evaluate_reports_exact_match_and_failures(tiny):
     assert result["n"] == 4 and 0.0 <= result["exact_match"] <= result["exact_match_lenient"]
     assert result["n_failures"] == round(4 * (1 - result["exact_match"]))
     assert set(result["per_field"]) == set(TASK_KEYS)
+
+
+def test_term_breakdown_counts_texts_with_each_term_and_without_any():
+    texts = ["Put the saucepan on the stove", "two saucepans in the sink",
+             "Refrigerate the apple", "put the apple in the fridge", "pan on the stove"]
+    hits = [True, False, False, True, True]
+    out = P.term_breakdown(texts, hits, ("saucepan", "refrigerate", "washbasin"))
+    assert out["per_term"] == {"saucepan": {"n": 2, "exact_match": 0.5},
+                               "refrigerate": {"n": 1, "exact_match": 0.0}}
+    assert out["n_without_terms"] == 2 and out["exact_match_without_terms"] == 1.0

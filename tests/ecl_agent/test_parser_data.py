@@ -154,3 +154,47 @@ def test_check_examples_names_the_bad_one(examples):
     wrong = [{"text": "put it", "task": {**examples[0]["task"], "object_target": "Laptop"}}]
     with pytest.raises(ValueError, match=r"examples\[0\].task.object_target"):
         check_examples(wrong)
+
+
+# --- catalog tasks and referring detail in training text -----------------------------------
+
+def test_catalog_tasks_cover_what_no_scene_makes_feasible():
+    tasks = parser_data.catalog_tasks()
+    assert set(tasks) == set(parser_data.TASK_TYPES)
+    for tt, ts in tasks.items():
+        assert ts and all(validate_task(t) == t and t["task_type"] == tt for t in ts)
+    movable = tasks["pick_and_place_with_movable_recep"]
+    assert {t["mrecep_target"] for t in movable} >= {"Mug", "Cup", "Bowl", "Plate", "Pan", "Pot"}
+    assert any(t["parent_target"] == "ToiletPaperHanger"
+               for t in tasks["pick_and_place_simple"])
+
+
+def test_catalog_share_mixes_catalog_tasks_into_training_only(few_scenes):
+    plain = generate_examples(SPLIT, 10, seed=3)
+    assert all(e["scene_id"] in few_scenes for e in plain)
+    mixed = generate_examples(SPLIT, 10, seed=3, catalog_share=0.5)
+    catalog = [e for e in mixed if e["scene_id"] is None]
+    assert 0 < len(catalog) < 10
+    assert all(e["source"] == f"{SPLIT}-catalog" and validate_task(e["task"]) == e["task"]
+               for e in catalog)
+    # an index keeps its scene example whatever the share, and its catalog one likewise
+    assert [e for e in mixed if e["scene_id"] is not None] == \
+        [p for p, m in zip(plain, mixed) if m["scene_id"] is not None]
+    assert generate_examples(SPLIT, 10, seed=3, catalog_share=0.5) == mixed
+    with pytest.raises(ValueError, match="catalog_share"):
+        generate_examples(SPLIT, 3, catalog_share=1.5)
+
+
+def test_cache_is_keyed_by_catalog_share(tmp_path):
+    cached_examples(tmp_path, SPLIT, 2, seed=1)
+    cached_examples(tmp_path, SPLIT, 2, seed=1, catalog_share=0.5)
+    names = sorted(p.name for p in tmp_path.glob("*.json"))
+    assert len(names) == 2 and any("-c0.5-" in n for n in names)
+
+
+def test_training_text_names_start_locations_and_attributes(few_scenes):
+    from ecl_sim.language import OBJECT_ATTRIBUTES, PLACE_ATTRIBUTES
+    texts = [e["text"].lower() for e in generate_examples(SPLIT, 60, seed=0, catalog_share=0.3)]
+    words = set(OBJECT_ATTRIBUTES) | set(PLACE_ATTRIBUTES)
+    assert sum(any(f" {w} " in f" {t} " for w in words) for t in texts) >= 10
+    assert sum(" from the " in t or " from " in t for t in texts) >= 3

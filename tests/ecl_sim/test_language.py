@@ -357,3 +357,62 @@ def test_bad_split_and_details():
         L.object_phrases("Apple", "dev")
     with pytest.raises(ValueError, match=r"^cls\b"):
         L.object_phrases("Banana")
+
+
+# --- gaps the human set showed (our own phrasings, seen pool) -----------------------------
+
+def _goals(task, n=300, split="train", details=None):
+    from ecl_sim.programs import build_program
+    plan = build_program(task, knife="Knife")
+    rng = np.random.default_rng(11)
+    return [L.describe(task, plan, rng, split=split, details=details)["task_desc"].lower()
+            for _ in range(n)]
+
+
+def test_state_goals_always_say_the_state():
+    """Every template of the state family carries the state (no "the mug needs to be put
+    in the cabinet" for a clean-then-place task)."""
+    for shape, templates in L._GOAL_TEMPLATES["state"].items():
+        for t in templates:
+            assert "st_" in t, (shape, t)
+
+
+def test_two_objects_may_be_a_bare_plural():
+    task = {"task_type": "pick_two_obj_and_place", "object_target": "SprayBottle",
+            "parent_target": "Cabinet", "mrecep_target": None, "toggle_target": None,
+            "object_sliced": False}
+    goals = _goals(task)
+    bare = [g for g in goals if "spray bottles" in g and not any(
+        q in g for q in ("two", "both", "pair", "2"))]
+    assert bare, "no bare plural ('the spray bottles') among the goals"
+
+
+def test_from_a_to_b_shapes_name_the_source_first():
+    task = {"task_type": "pick_and_place_simple", "object_target": "Candle",
+            "parent_target": "Toilet", "mrecep_target": None, "toggle_target": None,
+            "object_sliced": False}
+    goals = _goals(task, details={"Candle": {"location": "CounterTop"}})
+    from_to = [g for g in goals if re.search(r"from (the )?(\w+ )?(counter|countertop|counter top|"
+                                             r"kitchen counter|island|kitchen island) to", g)]
+    assert len(from_to) >= 5
+
+
+def test_referring_details_are_deterministic_and_drawn_from_the_attribute_lists():
+    task = {"task_type": "pick_and_place_with_movable_recep", "object_target": "Fork",
+            "parent_target": "DiningTable", "mrecep_target": "Mug", "toggle_target": None,
+            "object_sliced": False}
+    a = L.referring_details(task, np.random.default_rng(3), location="Drawer", rate=1.0)
+    assert a == L.referring_details(task, np.random.default_rng(3), location="Drawer", rate=1.0)
+    assert a["Fork"]["color"] in L.OBJECT_ATTRIBUTES and a["Fork"]["location"] == "Drawer"
+    assert a["Mug"]["color"] in L.OBJECT_ATTRIBUTES
+    assert a["DiningTable"]["color"] in L.PLACE_ATTRIBUTES
+    assert L.referring_details(task, np.random.default_rng(3), rate=0.0) == {}
+    goals = _goals({**task}, n=200, details=a)
+    assert any(a["DiningTable"]["color"] + " " in g for g in goals)
+    assert any(a["Fork"]["color"] + " " in g for g in goals)
+
+
+def test_cabinet_under_the_sink_and_slice_chunks_are_seen_phrases():
+    assert "cabinet under the sink" in L.object_phrases("Cabinet", "train")
+    assert "chunk of apple" in L.object_phrases("AppleSliced", "train")
+    assert "apple piece" not in L.object_phrases("AppleSliced", "train")

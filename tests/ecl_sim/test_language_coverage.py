@@ -112,3 +112,15 @@ def test_measure_on_the_human_set():
     json.dumps(r)
     report = format_report(r)
     assert "| token coverage |" in report and "| sentence shape | human | grammar |" in report
+
+
+def test_referring_details_count_as_produced_words(tmp_path):
+    path = tmp_path / "human.json"
+    path.write_text(json.dumps([
+        entry("pick_and_place_simple", ["GotoLocation(countertop)", "PickupObject(apple)",
+                                        "GotoLocation(fridge)", "PutObject(apple,fridge)"],
+              ["Put the yellow apple in the fridge."])]))
+    bare = measure(path, samples_per_task=40, seed=1, details=False)
+    assert bare["missing_words"] == [["yellow", 1]] and bare["referring_details"] is False
+    rich = measure(path, samples_per_task=40, seed=1)
+    assert rich["missing_words"] == [] and rich["token_coverage"] == 1.0
