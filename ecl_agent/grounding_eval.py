@@ -69,9 +69,12 @@ class Tally:
     correct: dict = field(default_factory=dict)
     confusion: dict = field(default_factory=dict)     # "gt|pred" -> count
     frames: int = 0
+    confidence: list = field(default_factory=list)    # (probability, correct) per recall
 
-    def add(self, gt: str, pred: str | None):
+    def add(self, gt: str, pred: str | None, prob: float | None = None):
         self.trials[gt] = self.trials.get(gt, 0) + 1
+        if pred is not None and prob is not None:
+            self.confidence.append((float(prob), pred == gt))
         if pred is not None:
             self.recalled[gt] = self.recalled.get(gt, 0) + 1
         if pred == gt:
@@ -81,8 +84,9 @@ class Tally:
 
 
 def score_frame(tally: Tally, gt_masks: np.ndarray, gt_classes: list[str],
-                prop_masks: np.ndarray, prop_classes: list[str]) -> None:
-    """Add one frame's trials: each instance takes its best-IoU proposal if IoU >= 0.5."""
+                prop_masks: np.ndarray, prop_classes: list[str], prop_probs=None) -> None:
+    """Add one frame's trials: each instance takes its best-IoU proposal if IoU >= 0.5
+    (``prop_probs``: the probability of each proposal's grounded class, for calibration)."""
     tally.frames += 1
     if len(gt_classes) == 0:
         return
@@ -93,28 +97,60 @@ def score_frame(tally: Tally, gt_masks: np.ndarray, gt_classes: list[str],
     iou = iou_matrix(gt_masks, prop_masks)
     for g, row in zip(gt_classes, iou):
         j = int(row.argmax())
-        tally.add(g, prop_classes[j] if row[j] >= IOU else None)
+        tally.add(g, prop_classes[j] if row[j] >= IOU else None,
+                  None if prop_probs is None else prop_probs[j])
 
 
 def _acc(num: int, den: int) -> float | None:
     return num / den if den else None
 
 
-def summarize(tally: Tally) -> dict:
-    """Accuracy (overall / small / large), proposal recall and per-class rows."""
+def calibration(pairs, bins: int = 10) -> dict:
+    """Reliability of grounded probabilities: ``pairs`` (probability, correct). Returns
+    ``mean_max_prob``, ``accuracy``, ``ece`` (expected calibration error over ``bins``
+    equal-width bins) and the per-bin ``reliability`` rows (lo, hi, n, confidence,
+    accuracy)."""
+    if not pairs:
+        return {"mean_max_prob": None, "accuracy": None, "ece": None, "reliability": [],
+                "n": 0}
+    p = np.array([x for x, _ in pairs], np.float64)
+    ok = np.array([y for _, y in pairs], np.float64)
+    b = np.minimum((p * bins).astype(int), bins - 1)
+    rows, ece = [], 0.0
+    for k in range(bins):
+        m = b == k
+        if m.any():
+            ece += m.mean() * abs(ok[m].mean() - p[m].mean())
+            rows.append({"lo": k / bins, "hi": (k + 1) / bins, "n": int(m.sum()),
+                         "confidence": float(p[m].mean()), "accuracy": float(ok[m].mean())})
+    return {"mean_max_prob": float(p.mean()), "accuracy": float(ok.mean()),
+            "ece": float(ece), "reliability": rows, "n": int(len(p))}
+
+
+def summarize(tally: Tally, learnable=None) -> dict:
+    """Accuracy (overall / small / large, and over the ``learnable`` classes when given:
+    those that occur as program words in training), proposal recall, per-class rows and
+    the calibration of the grounded probabilities (:func:`calibration`)."""
     out = {}
-    for name, sel in (("", lambda c: True), ("_small", is_small),
-                      ("_large", lambda c: not is_small(c))):
+    groups = [("", lambda c: True), ("_small", is_small), ("_large", lambda c: not is_small(c))]
+    if learnable is not None:
+        learnable = set(learnable)
+        groups.append(("_learnable", lambda c: c in learnable))
+    for name, sel in groups:
         cls = [c for c in tally.trials if sel(c)]
         n = sum(tally.trials[c] for c in cls)
         out[f"grounding_acc{name}"] = _acc(sum(tally.correct.get(c, 0) for c in cls), n)
         out[f"proposal_recall{name}"] = _acc(sum(tally.recalled.get(c, 0) for c in cls), n)
         out[f"trials{name}"] = n
     out["frames"] = tally.frames
+    out["calibration"] = calibration(tally.confidence)
+    if learnable is not None:
+        out["unlearnable_classes"] = sorted(c for c in tally.trials if c not in learnable)
     out["per_class"] = {c: {"size": "small" if is_small(c) else "large",
                             "trials": tally.trials[c],
                             "recall": _acc(tally.recalled.get(c, 0), tally.trials[c]),
-                            "accuracy": _acc(tally.correct.get(c, 0), tally.trials[c])}
+                            "accuracy": _acc(tally.correct.get(c, 0), tally.trials[c]),
+                            **({} if learnable is None else {"learnable": c in learnable})}
                         for c in sorted(tally.trials, key=lambda c: -tally.trials[c])}
     return out
 
@@ -129,6 +165,16 @@ def markdown_tables(summary: dict, title: str = "Grounding accuracy") -> str:
              f"{pct(summary['grounding_acc_large'])} % | proposal recall@0.5 "
              f"{pct(summary['proposal_recall'])} % ({summary['trials']} instances, "
              f"{summary['frames']} frames)", ""]
+    if summary.get("grounding_acc_learnable") is not None:
+        lines += [f"classes that occur as training program words: "
+                  f"{pct(summary['grounding_acc_learnable'])} % "
+                  f"({summary['trials_learnable']} instances); never a program word "
+                  f"(unlearnable from words): {', '.join(summary['unlearnable_classes'])}", ""]
+    cal = summary.get("calibration") or {}
+    if cal.get("n"):
+        lines += [f"calibration of the grounded class's probability (recalled instances): "
+                  f"mean {cal['mean_max_prob']:.3f}, accuracy {cal['accuracy']:.3f}, "
+                  f"ECE {cal['ece']:.3f} ({cal['n']} instances)", ""]
     for size in ("small", "large"):
         lines += [f"### {size} objects", "", "| class | instances | recall@0.5 % | accuracy % |",
                   "|---|---:|---:|---:|"]
@@ -186,8 +232,9 @@ def pick_frames(frame_counts: list[int], max_frames: int | None) -> list[tuple[i
 
 def evaluate_grounding(data, split, proposal_model, concept_model, *, max_frames=None,
                        min_area: float = MIN_AREA, modes=("predicted", "oracle"),
-                       progress: bool = False) -> dict[str, tuple[dict, Tally]]:
-    """``{mode: (summary, tally)}`` over frames of ``data/split`` for each proposal mode."""
+                       progress: bool = False, learnable=None) -> dict[str, tuple[dict, Tally]]:
+    """``{mode: (summary, tally)}`` over frames of ``data/split`` for each proposal mode
+    (``learnable``: classes to report ``grounding_acc_learnable`` over)."""
     from tqdm import tqdm
 
     from ecl_sim import dataset as ds
@@ -204,7 +251,7 @@ def evaluate_grounding(data, split, proposal_model, concept_model, *, max_frames
         for mode in modes:
             props = (proposal_model.oracle(f["rgb"], f["instance"]) if mode == "oracle"
                      else proposal_model(f["rgb"]))
-            idx, _ = concept_model.ground(props)
+            idx, prob = concept_model.ground(props)
             score_frame(tallies[mode], gt_masks, gt_classes, props.masks,
-                        [concept_model.classes[k] for k in idx])
-    return {m: (summarize(tl), tl) for m, tl in tallies.items()}
+                        [concept_model.classes[k] for k in idx], prob)
+    return {m: (summarize(tl, learnable), tl) for m, tl in tallies.items()}

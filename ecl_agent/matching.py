@@ -61,3 +61,26 @@ def match_batch(pred: torch.Tensor, pred_valid: torch.Tensor, target: torch.Tens
         rows, cols = linear_sum_assignment(cost[b, :nk[b], :nl[b]])
         out.append((rows.astype(np.int64), cols.astype(np.int64)))
     return out
+
+
+@torch.no_grad()
+def match_costs(cost: torch.Tensor, pred_valid: torch.Tensor,
+                target_valid: torch.Tensor) -> list[tuple[np.ndarray, np.ndarray]]:
+    """:func:`match_batch` for an arbitrary padded cost [B, K, L] (e.g. MSE plus a
+    proposal prior, or a cross-entropy cost): per-item optimal pairs on the valid blocks."""
+    if cost.ndim != 3 or pred_valid.shape != cost.shape[:2] or \
+            target_valid.shape != (cost.shape[0], cost.shape[2]):
+        raise ValueError(f"cost [B, K, L] with masks [B, K] / [B, L] expected, got "
+                         f"{tuple(cost.shape)}, {tuple(pred_valid.shape)}, "
+                         f"{tuple(target_valid.shape)}")
+    c = cost.double().cpu().numpy()
+    nk = pred_valid.sum(1).tolist()
+    nl = target_valid.sum(1).tolist()
+    out = []
+    for b in range(c.shape[0]):
+        if nk[b] == 0 or nl[b] == 0:
+            out.append((np.zeros(0, np.int64), np.zeros(0, np.int64)))
+            continue
+        rows, cols = linear_sum_assignment(c[b, :nk[b], :nl[b]])
+        out.append((rows.astype(np.int64), cols.astype(np.int64)))
+    return out

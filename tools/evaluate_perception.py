@@ -29,6 +29,9 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
                    help="frames spread evenly over the split (default: all)")
     p.add_argument("--min-area", type=float, default=None,
                    help="smallest instance counted, fraction of the image (default 0.005)")
+    p.add_argument("--probabilities", choices=["calibrated", "paper"], default=None,
+                   help="concept probabilities: the fitted scale (default when the "
+                        "checkpoint has one) or the paper's softmax(0.1/d)")
     p.add_argument("--out", default=None, help="output directory for tables and plots")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     return p
@@ -45,11 +48,13 @@ def grounding_metrics(models: Path, args, out: Path, notes: list) -> dict:
         return {}
     from ecl_agent.concepts import ConceptModel
     from ecl_agent.proposals import ProposalModel
+    cm = ConceptModel.load(concepts, probability_mode=getattr(args, "probabilities", None))
+    learnable = learnable_classes(cm, args.data, notes)
     results = ge.evaluate_grounding(
         args.data, args.split, ProposalModel.load(models / "proposals"),
-        ConceptModel.load(concepts), max_frames=args.max_frames,
+        cm, max_frames=args.max_frames,
         min_area=args.min_area if args.min_area is not None else ge.MIN_AREA,
-        progress=not args.json)
+        progress=not args.json, learnable=learnable)
     md = []
     for mode, (summary, tally) in results.items():
         ge.plot_confusion(tally, out / f"confusion_{mode}.png", f"grounding ({mode} proposals)")
@@ -61,9 +66,33 @@ def grounding_metrics(models: Path, args, out: Path, notes: list) -> dict:
                                     "proposal_recall_large", "trials", "frames")}
     metrics.update({f"oracle_{k}": orc[k] for k in ("grounding_acc", "grounding_acc_small",
                                                    "grounding_acc_large")})
+    if learnable is not None:
+        metrics["grounding_acc_learnable"] = pred["grounding_acc_learnable"]
+        metrics["oracle_grounding_acc_learnable"] = orc["grounding_acc_learnable"]
+        metrics["trials_learnable"] = pred["trials_learnable"]
+        metrics["unlearnable_classes"] = sorted(set(pred["unlearnable_classes"])
+                                                | set(orc["unlearnable_classes"]))
+    metrics["probability_mode"] = cm.probability_mode
+    metrics["calibration"] = pred["calibration"]
+    metrics["oracle_calibration"] = orc["calibration"]
     metrics["per_class"] = pred["per_class"]
     metrics["oracle_per_class"] = orc["per_class"]
     return metrics
+
+
+def learnable_classes(concept_model, data, notes: list):
+    """Classes that occur as program words in the concept learner's training samples
+    (stored in its checkpoint; else mined from ``data``'s train split; else None)."""
+    words = concept_model.config.get("word_counts")
+    if words:
+        return sorted(words)
+    try:
+        from ecl_agent.concepts import collect_samples
+        return sorted({w for s in collect_samples(data, "train") for w in s["words"]})
+    except (ValueError, OSError, KeyError) as e:
+        notes.append(f"learnable classes unknown ({type(e).__name__}); "
+                     "grounding_acc_learnable omitted")
+        return None
 
 
 def depth_metrics(models: Path, args, notes: list) -> dict:

@@ -3,6 +3,10 @@
     python -m tools.train_perception proposals --data runs/data/d160 --out runs/models/proposals
     python -m tools.train_perception concepts --data runs/data/d160 \\
         --proposals-dir runs/models/proposals --out runs/models/concepts
+    # the best-measured recipe (train on instance-mask proposals; anchored variant):
+    python -m tools.train_perception concepts --data runs/data/d160 \\
+        --proposals-dir runs/models/proposals --proposals oracle --objective ce \\
+        --prior 1 --negatives 1 [--anchored] --steps 2000 --out runs/models/concepts_v2
 """
 
 from __future__ import annotations
@@ -55,19 +59,42 @@ def add_concepts_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParse
     p.add_argument("--lr", type=float, default=5e-4, help="AdamW learning rate")
     p.add_argument("--warmup", type=float, default=0.0,
                    help="fraction of steps with uniform soft matching before Hungarian")
+    p.add_argument("--objective", choices=["mse", "ce", "mil"], default="mse",
+                   help="loss on matched pairs: MSE to the word (paper), cross-entropy "
+                        "over concepts, or soft (EM-like) matching")
+    p.add_argument("--prior", type=float, default=0.0,
+                   help="weight of the large-and-central proposal prior in the matching")
+    p.add_argument("--negatives", type=float, default=0.0,
+                   help="weight pushing unmatched proposals off the frame's words (ce, mil)")
+    p.add_argument("--curriculum", type=float, default=0.0,
+                   help="fraction of steps drawing single-word frames only")
+    p.add_argument("--holdout", type=float, default=0.1,
+                   help="fraction of trajectories held out to calibrate probabilities")
+    p.add_argument("--batch-size", type=int, default=32, help="frames per step")
+    p.add_argument("--anchored", action="store_true",
+                   help="variant: anchor words with the demonstration's interaction masks")
     _add_seed_and_progress(p, "random seed")
     return p
 
 
 def run_concepts(args) -> dict:
     import torch
-    from ecl_agent.concepts import train_concepts
+    from ecl_agent import concepts as cc
     torch.set_num_threads(1)
-    return train_concepts(args.data, args.out, proposals_dir=args.proposals_dir,
-                          variant=args.variant, proposals=args.proposals, steps=args.steps,
-                          seed=args.seed, progress=not args.no_progress,
-                          language_model=args.language_model, lr=args.lr,
-                          warmup=args.warmup)
+    samples = None
+    if args.anchored:
+        from ecl_agent.proposals import ProposalModel
+        samples = cc.collect_samples(args.data, "train")
+        cc.attach_anchors(samples, ProposalModel.load(args.proposals_dir), args.proposals,
+                          progress=not args.no_progress)
+    return cc.train_concepts(args.data, args.out, proposals_dir=args.proposals_dir,
+                             variant=args.variant, proposals=args.proposals, steps=args.steps,
+                             seed=args.seed, progress=not args.no_progress,
+                             language_model=args.language_model, lr=args.lr,
+                             warmup=args.warmup, objective=args.objective, prior=args.prior,
+                             negatives=args.negatives, curriculum=args.curriculum,
+                             holdout=args.holdout, batch_size=args.batch_size,
+                             anchored=args.anchored, samples=samples)
 
 
 def main(argv=None) -> int:

@@ -110,3 +110,103 @@ def test_bad_arguments_name_the_culprit(tmp_path):
     with pytest.raises(ValueError, match="features"):
         model.probabilities(np.zeros((2, 10), np.float32))
     assert model.probabilities(np.zeros((0, 1024), np.float32)).shape == (0, 3)
+
+
+def test_geometry_is_read_back_from_proposal_features():
+    from ecl_agent import proposal_net as pn
+    from ecl_agent.proposals import ProposalModel
+    model = ProposalModel(pn.build_net())
+    rgb = np.random.default_rng(0).integers(0, 255, (64, 64, 3), dtype=np.uint8)
+    inst = np.zeros((64, 64), np.int32)
+    inst[8:24, 32:64] = 1            # a wide box in the upper right
+    inst[40:64, 0:16] = 2
+    p = model.oracle(rgb, inst)
+    geo = cc.proposal_geometry(torch.from_numpy(p.features).half())
+    want = pn.label_geometry(torch.from_numpy(inst).long(), 2)
+    assert torch.allclose(geo, want, atol=2e-2)
+    prior = cc.proposal_prior(torch.stack([want[0], want[0]]))
+    assert prior[0] == prior[1]
+    central = want[0].clone()
+    central[6:8] = 0.5
+    assert cc.proposal_prior(central) > cc.proposal_prior(want[0])
+
+
+def test_fit_scale_recovers_the_generating_scale():
+    g = torch.Generator().manual_seed(0)
+    d2 = torch.rand(4000, 5, generator=g) * 2
+    labels = torch.multinomial(torch.softmax(-3.0 * d2, 1), 1, generator=g)[:, 0]
+    fit = cc.fit_scale(d2, labels)
+    assert fit["scale"] == pytest.approx(3.0, rel=0.15) and fit["pairs"] == 4000
+    assert 0 < fit["mean_max_prob"] < 1 and cc.fit_scale(d2[:0], labels[:0])["pairs"] == 0
+
+
+def test_holdout_splits_by_trajectory():
+    samples = [{"traj_dir": f"/d/t{t}", "frame": f, "words": ["Apple"]}
+               for t in range(40) for f in range(3)]
+    tr, held = cc.holdout_split(samples, 0.2)
+    assert len(tr) + len(held) == len(samples) and held
+    assert not {s["traj_dir"] for s in tr} & {s["traj_dir"] for s in held}
+    assert cc.holdout_split(samples, 0.0) == (samples, [])
+
+
+def test_anchor_forces_the_match_and_prior_breaks_ties():
+    d2 = torch.zeros(1, 3, 2)
+    words = torch.tensor([[0, 1]])
+    geo = torch.zeros(1, 3, 9)
+    geo[..., 0] = torch.tensor([0.01, 0.3, 0.01])           # proposal 1 is large
+    geo[..., 6:8] = 0.5
+    cost = cc.frame_costs(d2, words, geo, objective="mse", scale=5.0, prior=1.0)
+    assert cost[0, 1, 0] < cost[0, 0, 0]
+    anchors = torch.tensor([[-1, 2]])
+    cost = cc.frame_costs(d2, words, geo, objective="ce", scale=5.0, prior=0.0,
+                          anchors=anchors)
+    rows, cols = cc.match_costs(cost, torch.ones(1, 3, dtype=torch.bool),
+                                torch.ones(1, 2, dtype=torch.bool))[0]
+    assert dict(zip(cols.tolist(), rows.tolist()))[1] == 2
+
+
+def test_mine_anchors_takes_the_subgoal_argument_of_the_mask():
+    td = {"plan": {"high_pddl": [step("PickupObject", ["Apple"], 0),
+                                 step("PutObject", ["Apple", "Fridge"], 1),
+                                 step("CleanObject", ["Mug"], 2)],
+                   "low_actions": [
+                       {"high_idx": 0, "api_action": {"action": "PickupObject"},
+                        "discrete_action": {"args": {"mask": [3, 4]}}},
+                       {"high_idx": 1, "api_action": {"action": "MoveAhead"},
+                        "discrete_action": {"args": {"mask": None}}},
+                       {"high_idx": 1, "api_action": {"action": "PutObject"},
+                        "discrete_action": {"args": {"mask": [5, 2]}}},
+                       {"high_idx": 2, "api_action": {"action": "ToggleObjectOn"},
+                        "discrete_action": {"args": {"mask": [1, 1]}}}]}}
+    assert cc.mine_anchors(td) == {0: {"Apple": [3, 4]}, 2: {"Fridge": [5, 2]}}
+
+
+def test_ce_objective_with_prior_negatives_and_calibration(tmp_path):
+    classes = vocabulary()[:6]
+    protos, cache, samples = synthetic_set(classes, n_frames=120)
+    for i, s in enumerate(samples):
+        s["traj_dir"] = f"t{i // 4}"
+    summary = cc.train_concepts(None, tmp_path, proposals_dir=None, variant="learned",
+                                steps=80, batch_size=8, lr=2e-3, progress=False,
+                                samples=samples, cache=cache, objective="ce", prior=0.5,
+                                negatives=0.2, curriculum=0.2, holdout=0.2)
+    assert summary["holdout_samples"] > 0 and summary["calibration"]["sq"]["pairs"] > 0
+    hist = cc.checkpoint.load(tmp_path / "concepts.pt")["history"]
+    assert np.mean(hist[-10:]) < 0.7 * np.mean(hist[:10])
+    model = cc.ConceptModel.load(tmp_path)
+    assert model.probability_mode == "calibrated" and model.scale > 0
+    paper = cc.ConceptModel.load(tmp_path, probability_mode="paper")
+    pc, pp = model.probabilities(protos), paper.probabilities(protos)
+    assert np.allclose(pc.sum(1), 1, atol=1e-5) and np.allclose(pp.sum(1), 1, atol=1e-5)
+    assert (pc.argmax(1) == pp.argmax(1)).all() and pc.max(1).mean() > pp.max(1).mean()
+    with pytest.raises(ValueError, match="negatives"):
+        cc.train_concepts(None, tmp_path / "x", proposals_dir=None, steps=1, negatives=1.0,
+                          samples=samples, cache=cache)
+
+
+def test_model_without_a_fitted_scale_uses_the_papers_rule():
+    model = cc.ConceptModel(cc.ProjectionMLP(d_out=8), torch.randn(3, 8), ["Apple", "Mug", "Cup"])
+    assert model.probability_mode == "paper"
+    with pytest.raises(ValueError, match="scale"):
+        cc.ConceptModel(cc.ProjectionMLP(d_out=8), torch.randn(3, 8), ["Apple", "Mug", "Cup"],
+                        probability_mode="calibrated")

@@ -77,3 +77,22 @@ def test_pick_frames_spreads_evenly():
     assert ge.pick_frames([3, 2], None) == [(0, 0), (0, 1), (0, 2), (1, 0), (1, 1)]
     picks = ge.pick_frames([50, 50], 10)
     assert len(picks) == 10 and picks[0] == (0, 0) and picks[-1] == (1, 49)
+
+
+def test_calibration_and_learnable_accuracy():
+    cal = ge.calibration([(0.9, True), (0.9, False), (0.15, False), (0.15, False)], bins=10)
+    assert cal["n"] == 4 and cal["mean_max_prob"] == pytest.approx(0.525)
+    # bin 0.9: confidence 0.9, accuracy 0.5; bin 0.1: confidence 0.15, accuracy 0
+    assert cal["ece"] == pytest.approx(0.5 * 0.4 + 0.5 * 0.15)
+    assert [r["n"] for r in cal["reliability"]] == [2, 2]
+    assert ge.calibration([])["ece"] is None
+    inst, table = scene()
+    gt, classes = ge.visible_instances(inst, table, min_area=0.01)
+    tally = ge.Tally()
+    ge.score_frame(tally, gt, classes, masks_of(inst, [1, 2]), ["Apple", "Cabinet"], [0.8, 0.6])
+    s = ge.summarize(tally, learnable={"Apple"})
+    assert s["grounding_acc_learnable"] == 1.0 and s["trials_learnable"] == 1
+    assert s["unlearnable_classes"] == ["Fridge"] and s["calibration"]["n"] == 2
+    assert s["per_class"]["Fridge"]["learnable"] is False
+    assert "unlearnable" in ge.markdown_tables(s)
+    assert "grounding_acc_learnable" not in ge.summarize(tally)

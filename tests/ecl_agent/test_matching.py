@@ -72,3 +72,19 @@ def test_batched_rejects_bad_masks():
     with pytest.raises(ValueError, match="masks"):
         match_batch(torch.zeros(2, 3, 4), torch.ones(2, 2, dtype=torch.bool),
                     torch.zeros(2, 1, 4), torch.ones(2, 1, dtype=torch.bool))
+
+
+def test_match_costs_equals_match_batch_on_the_mse_cost():
+    from ecl_agent.matching import match_costs
+    g = torch.Generator().manual_seed(3)
+    pred, target = torch.randn(3, 5, 4, generator=g), torch.randn(3, 2, 4, generator=g)
+    pv = torch.tensor([[1, 1, 1, 0, 0], [1, 1, 1, 1, 1], [0, 0, 0, 0, 0]], dtype=torch.bool)
+    tv = torch.tensor([[1, 1], [1, 0], [1, 1]], dtype=torch.bool)
+    cost = torch.cdist(pred, target).pow(2) / 4
+    got = match_costs(cost, pv, tv)
+    want = match_batch(pred, pv, target, tv)
+    for (r1, c1), (r2, c2) in zip(got, want):
+        assert r1.tolist() == r2.tolist() and c1.tolist() == c2.tolist()
+    assert len(got[2][0]) == 0 and len(got[1][0]) == 1
+    with pytest.raises(ValueError, match="cost"):
+        match_costs(cost[0], pv, tv)

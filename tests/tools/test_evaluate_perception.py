@@ -61,6 +61,17 @@ def test_json_keys_tables_and_png(tmp_path, tiny_models, capsys):
     assert (out / "confusion_oracle.png").exists()
     assert "### large objects" in (out / "grounding.md").read_text()
     assert json.loads((out / "perception.json").read_text())["split"] == "test_unseen"
+    # the tiny concept model trained on words Apple..: learnable classes and calibration
+    assert "grounding_acc_learnable" in result and "Fridge" in result["unlearnable_classes"]
+    assert result["calibration"]["n"] >= 0 and result["probability_mode"] in ("calibrated", "paper")
+
+
+def test_paper_probabilities_option(tmp_path, tiny_models, capsys):
+    write_split(tmp_path / "data", n_traj=1, n_frames=2)
+    evaluate_perception.main(["--models", str(tiny_models), "--data", str(tmp_path / "data"),
+                              "--json", "--probabilities", "paper", "--out", str(tmp_path / "e")])
+    result = json.loads(capsys.readouterr().out)
+    assert result["probability_mode"] == "paper"
 
 
 def test_missing_models_give_nulls_with_notes(tmp_path, capsys):
