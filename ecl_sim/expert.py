@@ -33,6 +33,9 @@ from ecl_sim.tasks import STATE_CHANGES, knife_class, validate_task
 
 MIN_PIXELS_300 = 12  # pixels of the target needed in a 300 x 300 view (scaled by area)
 MAX_CANDIDATES = 40
+# When no pose within PLANNING_REACH sees a target (an object deep in a low, open drawer:
+# the camera is 1.5 m up), plan with nearly the whole interaction range instead.
+FALLBACK_REACH = INTERACT_DISTANCE - 0.02
 
 
 class ExpertFailure(RuntimeError):
@@ -99,7 +102,9 @@ class Expert:
         ids = self._live(cls)
         if cls == self._goal_cls() and t["object_sliced"]:
             whole = self.bound.get(t["object_target"])
-            ids = [i for i in ids if self.sim.states[i].slice_of == whole]
+            ids = [i for i in ids if self.sim.states[i].slice_of == whole
+                   and i not in self.delivered]
+            ids = [i for i in ids if self._fits_destinations(i)] or ids  # slices differ
         elif cls == t["object_target"]:
             parent_cls = t["parent_target"]
             def placed(i):
@@ -120,8 +125,6 @@ class Expert:
         dests = [STATE_CHANGES[t["task_type"]][2]] if t["task_type"] in STATE_CHANGES else []
         dests += [c for c in (t["mrecep_target"] or t["parent_target"],) if c]
         size = self.sim._thing_spec[obj].size
-        if t["object_sliced"]:
-            return True  # slices are small; the whole object is never put anywhere
         return all(any(self.sim.put_spots(r, size=size, exclude=(obj,)) for r in self._live(c))
                    for c in dests)
 
@@ -225,7 +228,7 @@ class Expert:
 
     def _sg_PutObject(self, sg, k):
         recep = self._receptacle(sg["receptacle"])
-        yield from self._goto(recep)
+        yield from self._goto_put(recep)
         held = self.sim.held
         yield from self._act("PutObject", recep)
         if sg["target"] == self.task["object_target"] or sg["target"] == self._goal_cls():
@@ -272,6 +275,7 @@ class Expert:
         yield from self._goto(appliance)
         if not self.sim.is_open(appliance):
             yield from self._act("OpenObject", appliance)
+        yield from self._goto_put(appliance)  # the door is open: now free spots can be seen
         yield from self._act("PutObject", appliance)
         yield from self._act("CloseObject", appliance)
         if toggle:
@@ -289,7 +293,7 @@ class Expert:
         if not faucets:
             raise ExpertFailure("missing receptacle", "Faucet")
         held = self.sim.held
-        yield from self._goto(basin)
+        yield from self._goto_put(basin)
         yield from self._act("PutObject", basin)
         yield from self._goto(faucets[0])
         yield from self._act("ToggleObjectOn", faucets[0])
@@ -299,21 +303,56 @@ class Expert:
 
     # --- navigation ---------------------------------------------------------------------
     def _goto(self, target: str):
+        """Walk to a pose from which ``target`` is interactable (if it is not already)."""
         if interactable(self.sim, target):
             return
+        accept = None
+        if self._can_put_in(target) and not self._closed(target):
+            accept = _sees_free_spot(self.sim, target)
+        yield from self._navigate(target, accept)
+
+    def _goto_put(self, recep: str):
+        """Walk to a pose from which ``recep`` is interactable *and* a free spot for the held
+        object is in view and within reach, so PutObject leaves it where it can be fetched
+        again. Falls back to :meth:`_goto` when no reachable pose sees a free spot."""
+        sim = self.sim
+        accept = _sees_free_spot(sim, recep)
+        if interactable(sim, recep) and accept(sim.agent.camera(),
+                                               (sim._last_instance, sim._last_depth)):
+            return
+        plan = plan_to(sim, recep, accept=accept) or plan_to(sim, recep, FALLBACK_REACH, accept)
+        if plan is None:
+            yield from self._goto(recep)
+            return
+        yield from self._walk(plan, recep)
+
+    def _navigate(self, target: str, accept=None):
         plan = None
-        held = self.sim.held
-        if held is not None and self.sim.states[held].cls in CATALOG[self.sim.states[target].cls].accepts:
-            plan = plan_to(self.sim, target, accept=_sees_free_spot(self.sim, target))
+        if accept is not None:
+            plan = plan_to(self.sim, target, accept=accept)
         plan = plan or plan_to(self.sim, target)
         if plan is None and target in self.put_poses:  # back to where it was put down
             plan = plan_to_pose(self.sim, self.put_poses[target])
+        if plan is None:  # e.g. deep in a low drawer: use the whole interaction range
+            plan = plan_to(self.sim, target, reach=FALLBACK_REACH)
         if plan is None:
             raise ExpertFailure("not visible", f"no reachable pose sees {target}")
+        yield from self._walk(plan, target)
+
+    def _walk(self, plan: list[str], target: str):
         for action in plan:
             yield from self._act(action)
         if not interactable(self.sim, target):
             raise ExpertFailure("not visible", f"{target} not interactable after navigating")
+
+    def _can_put_in(self, target: str) -> bool:
+        held = self.sim.held
+        return held is not None and \
+            self.sim.states[held].cls in CATALOG[self.sim.states[target].cls].accepts
+
+    def _closed(self, target: str) -> bool:
+        """A closed openable: nothing inside can be seen, so free spots cannot be either."""
+        return CATALOG[self.sim.states[target].cls].openable and not self.sim.is_open(target)
 
 
 def min_pixels(sim) -> int:

@@ -531,7 +531,8 @@ def generate(split: str, episodes: int, out: str | Path, workers: int = 1, seed:
     ``expert_success_rate_attempted`` (accepted over attempts where the expert ran,
     i.e. excluding infeasible scenes and language errors), ``by_task_type`` /
     ``by_room_type`` (accepted by this run), ``frames``, ``bytes``, ``bytes_per_frame``
-    (frame files only), ``seconds``, ``traj_per_min``, ``dataset`` (the split's card).
+    (frame files only), ``seconds``, ``traj_per_min``, ``timing`` (see :func:`_timing_summary`), ``dataset``
+    (the split's card).
     """
     from ecl_sim.splits import SPLITS, list_scenes
     if split not in SPLITS:
@@ -598,7 +599,20 @@ def _generate_locked(split, episodes, out, split_dir, scene_ids, producer, worke
         bar = tqdm(total=len(jobs), unit="traj", desc=f"generate {split}", dynamic_ncols=True,
                    smoothing=0.1)
 
+    timing = {"run_s": 0.0, "startup_s": [], "parent_s": 0.0}
+
     def on_result(job: Job, result: dict) -> None:
+        t = time.perf_counter()
+        try:
+            record_result(job, result)
+        finally:
+            timing["parent_s"] += time.perf_counter() - t
+        worker_timing = result.get("timing", {})
+        timing["run_s"] += worker_timing.get("run_s", 0.0)
+        if "startup_s" in worker_timing:
+            timing["startup_s"].append(worker_timing["startup_s"])
+
+    def record_result(job: Job, result: dict) -> None:
         for reason, ran, *detail in result.get("rejections", []):
             reasons[reason] += 1
             if detail and len(examples.setdefault(reason, [])) < 3:
@@ -677,9 +691,22 @@ def _generate_locked(split, episodes, out, split_dir, scene_ids, producer, worke
         if stats["frames"] else None,
         "seconds": round(seconds, 3),
         "traj_per_min": round(acc / seconds * 60, 2) if seconds > 0 else None,
+        "timing": _timing_summary(timing, seconds, workers),
         "cleanup": {k: v for k, v in cleanup.items() if k != "entries"},
         "dataset": card["splits"].get(split),
     }
+
+
+def _timing_summary(timing: dict, seconds: float, workers: int) -> dict:
+    """Where a run's wall time went: ``startup_s`` (slowest worker process from spawn to
+    its first job: interpreter, imports, env), ``worker_run_s`` (all workers' time in
+    jobs), ``parent_s`` (this process handling results: commits, manifest),
+    ``utilisation`` (``worker_run_s`` over ``seconds`` x workers)."""
+    slots = max(workers, 1)
+    return {"startup_s": round(max(timing["startup_s"], default=0.0), 3),
+            "worker_run_s": round(timing["run_s"], 3),
+            "parent_s": round(timing["parent_s"], 3),
+            "utilisation": round(timing["run_s"] / (seconds * slots), 3) if seconds > 0 else None}
 
 
 # --------------------------------------------------------------------------------------
@@ -691,52 +718,87 @@ def _psnr(a: np.ndarray, b: np.ndarray) -> float:
     return float("inf") if mse == 0 else 10 * math.log10(255.0 ** 2 / mse)
 
 
-def bench_generate(split: str = "train", episodes: int = 8, width: int = DEFAULT_SIZE,
-                   height: int = DEFAULT_SIZE, seed: int = 0, out: str | Path | None = None,
-                   workers: tuple[int, ...] = (1, 2), scenes_root: str | Path | None = None) -> dict:
+BENCH_EPISODES = 16
+
+
+def _per_worker_key(name: str, w: int) -> str:
+    return f"{name}_{w}_worker" + ("s" if w != 1 else "")
+
+
+def _throughput(summary: dict) -> dict:
+    """A run's rates: ``traj_per_min`` counts from when its worker processes were ready
+    (the one-off start-up, ``startup_s``, is excluded and reported apart); ``..._end_to_end``
+    is over the whole wall time."""
+    t = summary["timing"]
+    working = summary["seconds"] - t["startup_s"]
+    acc = summary["accepted"]
+    return {"traj_per_min": round(acc / working * 60, 2) if working > 0 else None,
+            "traj_per_min_end_to_end": summary["traj_per_min"],
+            "seconds": summary["seconds"], "startup_s": t["startup_s"],
+            "parent_s": t["parent_s"], "utilisation": t["utilisation"]}
+
+
+def bench_generate(split: str = "train", episodes: int = BENCH_EPISODES,
+                   width: int = DEFAULT_SIZE, height: int = DEFAULT_SIZE, seed: int = 0,
+                   out: str | Path | None = None, workers: tuple[int, ...] = (1, 2),
+                   scenes_root: str | Path | None = None) -> dict:
     """Throughput with 1 and 2 workers and storage per frame, measured on ``episodes``
     episodes of ``split`` (fresh output folders, so nothing is resumed).
 
-    Returns ``traj_per_min_1_worker``, ``traj_per_min_2_workers``, ``bytes_per_frame``
-    (PNG RGB + 16-bit depth + 16-bit instance, the default format), the RGB share of it,
-    what JPEG q95 would take instead and its PSNR, and the acceptance figures.
+    Returns ``traj_per_min_1_worker``, ``traj_per_min_2_workers`` (from when the workers
+    are ready: process start, imports and env set-up are a one-off latency, reported as
+    ``startup_s_*``; ``traj_per_min_end_to_end_*`` include it), ``speedup_2_workers``
+    (and ``_end_to_end``), ``utilisation_*`` (workers' time in jobs over wall time x
+    workers), ``parent_s_*`` (time the parent spent committing results),
+    ``bytes_per_frame`` (PNG RGB + 16-bit depth + 16-bit instance, the default format),
+    the RGB share of it, what JPEG q95 would take instead and its PSNR, and the
+    acceptance figures.
     """
     result: dict = {"split": split, "episodes": episodes, "image_size": [height, width]}
     base = Path(out) if out else Path(tempfile.mkdtemp(prefix="ecl-bench-generate-"))
     try:
         first = None
+        rates = {}
         for w in workers:
             s = generate(split, episodes, base / f"w{w}", workers=w, seed=seed, progress=False,
                          width=width, height=height, scenes_root=scenes_root)
-            key = f"traj_per_min_{w}_worker" + ("s" if w != 1 else "")
-            result[key] = s["traj_per_min"]
-            result[f"seconds_{w}_worker" + ("s" if w != 1 else "")] = s["seconds"]
+            rates[w] = _throughput(s)
+            result.update({_per_worker_key(k, w): v for k, v in rates[w].items()})
             first = first or s
+        if 1 in rates and 2 in rates:
+            for key in ("traj_per_min", "traj_per_min_end_to_end"):
+                one, two = rates[1][key], rates[2][key]
+                name = "speedup_2_workers" + key[len("traj_per_min"):]
+                result[name] = round(two / one, 3) if one and two else None
         result.update(accepted=first["accepted"], rejected_by_reason=first["rejected_by_reason"],
                       expert_success_rate=first["expert_success_rate"],
                       expert_success_rate_attempted=first["expert_success_rate_attempted"],
                       bytes_per_frame=first["bytes_per_frame"],
                       frames_per_traj=(round(first["frames"] / first["accepted"], 1)
                                        if first["accepted"] else None))
-        # RGB codecs on the frames just written.
-        png, jpg, psnr = [], [], []
-        for tdir in ds.trajectory_dirs(base / f"w{workers[0]}", split):
-            data = ds.load_trajectory(tdir, verify=False)
-            for i in range(0, data["frames"], max(1, data["frames"] // 10)):
-                rgb = ds.load_frame(tdir, i)["rgb"]
-                png.append(len(ds.encode_rgb(rgb, "png")))
-                j = ds.encode_rgb(rgb, "jpg")
-                jpg.append(len(j))
-                psnr.append(_psnr(rgb, ds.decode_rgb(Path("jpg"), j)))
-        if png:
-            result.update(rgb_png_bytes_per_frame=round(float(np.mean(png)), 1),
-                          rgb_jpg95_bytes_per_frame=round(float(np.mean(jpg)), 1),
-                          rgb_jpg95_psnr_db=round(float(np.mean(psnr)), 2),
-                          rgb_format="png")
+        result.update(_rgb_codecs(base / f"w{workers[0]}", split))
     finally:
         if out is None:
             shutil.rmtree(base, ignore_errors=True)
     return result
+
+
+def _rgb_codecs(root: Path, split: str) -> dict:
+    """PNG against JPEG q95 (size, PSNR) on a sample of the RGB frames just written."""
+    png, jpg, psnr = [], [], []
+    for tdir in ds.trajectory_dirs(root, split):
+        data = ds.load_trajectory(tdir, verify=False)
+        for i in range(0, data["frames"], max(1, data["frames"] // 10)):
+            rgb = ds.load_frame(tdir, i)["rgb"]
+            png.append(len(ds.encode_rgb(rgb, "png")))
+            j = ds.encode_rgb(rgb, "jpg")
+            jpg.append(len(j))
+            psnr.append(_psnr(rgb, ds.decode_rgb(Path("jpg"), j)))
+    if not png:
+        return {}
+    return {"rgb_png_bytes_per_frame": round(float(np.mean(png)), 1),
+            "rgb_jpg95_bytes_per_frame": round(float(np.mean(jpg)), 1),
+            "rgb_jpg95_psnr_db": round(float(np.mean(psnr)), 2), "rgb_format": "png"}
 
 
 # --------------------------------------------------------------------------------------
@@ -796,7 +858,7 @@ def add_bench_generate_arguments(p) -> None:
     [--seed N]``."""
     p.add_argument("--json", action="store_true")
     p.add_argument("--split", default="train")
-    p.add_argument("--episodes", type=int, default=8)
+    p.add_argument("--episodes", type=int, default=BENCH_EPISODES)
     p.add_argument("--width", type=int, default=DEFAULT_SIZE)
     p.add_argument("--height", type=int, default=DEFAULT_SIZE)
     p.add_argument("--seed", type=int, default=0)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 import signal
 import sys
+import time
 import traceback
 from collections import deque
 
@@ -24,6 +25,15 @@ def error_text(e: BaseException) -> str:
     tb = traceback.extract_tb(e.__traceback__)
     where = f" ({Path(tb[-1].filename).name}:{tb[-1].lineno} in {tb[-1].name})" if tb else ""
     return f"{type(e).__name__}: {e}{where}"
+
+
+def timed_run(worker, job, setup_s: float = 0.0) -> dict:
+    """``worker.run(job)`` with ``result["timing"]``: ``run_s`` (this job) and ``setup_s``
+    (the worker's set-up, when this job paid for it)."""
+    t = time.perf_counter()
+    result = worker.run(job)
+    result.setdefault("timing", {}).update(setup_s=setup_s, run_s=time.perf_counter() - t)
+    return result
 
 
 def _set_pdeathsig() -> None:
@@ -55,15 +65,18 @@ def _worker_main(conn, worker, parent_pid: int) -> None:
             break
         if job is None:
             break
+        setup_s = 0.0
         try:
             if not ready:
+                t = time.perf_counter()
                 worker.setup()
+                setup_s = time.perf_counter() - t
                 ready = True
         except Exception as e:
             result = {"status": "crashed", "error": error_text(e),
                       "traceback": traceback.format_exc(), "setup": True}
         else:
-            result = worker.run(job)
+            result = timed_run(worker, job, setup_s)
         if result["status"] == "crashed":
             try:  # start from a clean env after an unexpected exception
                 worker.close()
@@ -91,6 +104,13 @@ def _signal_name(code: int | None) -> str:
     return f"exit code {code}"
 
 
+def _note_startup(result: dict, since_spawn: float) -> None:
+    """A process's first result: ``timing.startup_s`` is what it spent before its first
+    job (interpreter start, imports, ``setup``), i.e. spawn-to-result minus ``run_s``."""
+    timing = result.setdefault("timing", {})
+    timing["startup_s"] = max(0.0, since_spawn - timing.get("run_s", 0.0))
+
+
 def run_local(jobs: list, worker, workers: int, on_result, on_death=None) -> None:
     """Run ``worker.run(job)`` for every job in ``workers`` spawned processes (0: here);
     ``on_result(job, result)`` in this process as results arrive. A process that dies
@@ -100,10 +120,13 @@ def run_local(jobs: list, worker, workers: int, on_result, on_death=None) -> Non
     from multiprocessing.connection import wait
 
     if workers == 0:
+        t = time.perf_counter()
         worker.setup()
+        setup_s = time.perf_counter() - t
         try:
             for job in jobs:
-                result = worker.run(job)
+                result = timed_run(worker, job, setup_s)
+                setup_s = 0.0
                 if result["status"] == "crashed":
                     worker.close()
                     worker.setup()
@@ -117,9 +140,11 @@ def run_local(jobs: list, worker, workers: int, on_result, on_death=None) -> Non
     idle: list = []
     busy: dict = {}  # conn -> (proc, job)
     procs: dict = {}  # conn -> proc
+    spawned: dict = {}  # conn -> spawn time, until its first result
 
     def spawn():
         parent, child = ctx.Pipe()
+        spawned[parent] = time.perf_counter()
         proc = ctx.Process(target=_worker_main, args=(child, worker, os.getpid()),
                            daemon=True, name="ecl-worker")
         proc.start()
@@ -163,6 +188,8 @@ def run_local(jobs: list, worker, workers: int, on_result, on_death=None) -> Non
                 else:
                     continue
                 job = busy.pop(conn)
+                if result is not None and conn in spawned:
+                    _note_startup(result, time.perf_counter() - spawned.pop(conn))
                 if result is None:  # the worker died mid-episode
                     pid = proc.pid
                     proc = retire(conn)

@@ -467,15 +467,33 @@ def _sizes(spec: SceneSpec, cls: str, sliced: bool) -> list[list[float]]:
     return out
 
 
+# Slack added to an object's width and depth when the sampler checks that it fits in a
+# receptacle that already holds something. The spec's boxes are exact, but the live
+# world's free-spot search (what PutObject uses) sees PyBullet's AABBs of the things
+# already there, a few millimetres larger, after they settled: a gap the spec leaves
+# with 0.05 mm to spare is no room at all in the simulator. An empty receptacle has no
+# such obstacles, so it gets none.
+FIT_SLACK = 0.01
+
+
+def _with_slack(size) -> list[float]:
+    return [float(size[0]) + FIT_SLACK, float(size[1]) + FIT_SLACK, float(size[2])]
+
+
+def _holder_fits(spec: SceneSpec, size, holder_id: str, count: int) -> bool:
+    from ecl_sim.fit import fits_in_spec
+    occupied = any(o.receptacle == holder_id for o in spec.objects)
+    return fits_in_spec(spec, _with_slack(size) if occupied else list(size), holder_id, count)
+
+
 def _class_fits(facts: dict, sizes: list, recep_cls: str, count: int = 1) -> bool:
     """``count`` objects of some size fit in free space of one ``recep_cls`` instance
-    (cached per call)."""
-    from ecl_sim.fit import fits_in_spec
+    (with :data:`FIT_SLACK` where it already holds something; cached per call)."""
     spec = facts["spec"]
     key = (tuple(map(tuple, sizes)), recep_cls, count)
     if key not in facts["fit_cache"]:
         holders = [t.id for t in spec.things() if t.cls == recep_cls]
-        facts["fit_cache"][key] = any(fits_in_spec(spec, size, h, count)
+        facts["fit_cache"][key] = any(_holder_fits(spec, size, h, count)
                                       for size in sizes for h in holders)
     return facts["fit_cache"][key]
 

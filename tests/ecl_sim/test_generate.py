@@ -71,6 +71,22 @@ def test_unfilled_episode_and_rates(tmp_path):
     assert not s["complete"]
 
 
+def test_summary_accounts_for_start_up_and_worker_time(tmp_path):
+    """The timing block says where wall time went; the benchmark's rate excludes the
+    one-off start-up of the worker processes and reports it apart."""
+    from ecl_sim.generate import _throughput
+    s = generate("train", 4, tmp_path, workers=2, progress=False,
+                 producer=SyntheticProducer(delay=0.02))
+    t = s["timing"]
+    assert t["startup_s"] > 0  # spawning a process and importing take time
+    assert t["worker_run_s"] >= 4 * 5 * 0.02  # every job's frames slept
+    assert 0 < t["utilisation"] <= 1 and 0 <= t["parent_s"] < s["seconds"]
+    rates = _throughput(s)
+    working = s["seconds"] - t["startup_s"]
+    assert rates["traj_per_min"] == pytest.approx(4 / working * 60, rel=1e-2)
+    assert rates["traj_per_min"] > rates["traj_per_min_end_to_end"]
+
+
 def test_crashed_workers_are_isolated(tmp_path):
     prod = SyntheticProducer(raise_on=(1,), segfault_on=(3,), reject={1: 2})
     s = generate("train", 6, tmp_path, workers=2, producer=prod, progress=False)
