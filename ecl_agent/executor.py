@@ -262,25 +262,34 @@ class Executor:
         cands = self.world.percept.candidates(cls, max_distance=REACH)
         if inside is not None:
             def within(c):
-                xyz = self.world.mask_point(self.world.percept.masks[c[0]])
+                xyz = self._point(c[0])
                 return xyz is not None and _in_box(xyz, inside, 0.1)
             cands = [c for c in cands if within(c)]
         if avoid_placed and self.placed_on:
             keep = []
             for c in cands:
-                xyz = self.world.mask_point(self.world.percept.masks[c[0]])
+                xyz = self._point(c[0])
                 if xyz is None or not self._excluded(xyz):
                     keep.append(c)
             cands = keep
         return cands
+
+    def _ring(self, inst: dict, close: bool) -> np.ndarray:
+        """The free cells to stand on to reach a mapped instance (see :func:`approach_radii`)."""
+        w = self.world
+        return ring_mask(inst["cells"], w.map.grid, approach_radii(inst["bbox"][5], close),
+                         w.map.obstacle())
+
+    def _point(self, k: int):
+        """World xyz of proposal ``k`` of the current frame (None without depth)."""
+        return self.world.mask_point(self.world.percept.masks[k])
 
     def approach(self, inst: dict, close: bool = False, head_on: bool = False) -> Iterator[dict]:
         """Walk to the ring around a mapped instance and face it; returns arrival. With
         ``head_on``, only ring cells square in front of it (where a 90° heading looks
         straight at it, e.g. into an open fridge) are goals, when there are any."""
         w = self.world
-        mask = ring_mask(inst["cells"], w.map.grid, approach_radii(inst["bbox"][5], close),
-                         w.map.obstacle())
+        mask = self._ring(inst, close)
         if head_on:
             square = mask & axis_band(inst["centroid"], w.map.grid)
             mask = square if square.any() else mask
@@ -380,7 +389,7 @@ class Executor:
     def _parts_in_view(self, recep: str) -> list[tuple[int, tuple]]:
         out = []
         for k, _, _ in self.visible(recep):
-            xyz = self.world.mask_point(self.world.percept.masks[k])
+            xyz = self._point(k)
             if xyz is not None:
                 out.append((k, tuple(float(v) for v in xyz)))
         return out
@@ -417,8 +426,7 @@ class Executor:
         """Walk to the part of the approach ring around ``inst`` farthest from here (at
         least ``SECOND_VIEW`` m away) and face it; returns whether it got there."""
         w = self.world
-        ring = ring_mask(inst["cells"], w.map.grid, approach_radii(inst["bbox"][5], True),
-                         w.map.obstacle())
+        ring = self._ring(inst, close=True)
         xs, ys = w.map.grid.centres
         x, y = w.pose[:2]
         ring &= np.hypot(xs - x, ys - y) >= SECOND_VIEW
@@ -432,7 +440,7 @@ class Executor:
         """A stand-in instance at the most likely ``cls`` proposal in view beyond reach
         (seen too briefly or too small for the map to hold it yet)."""
         for k, _, _ in self.world.percept.candidates(cls):
-            xyz = self.world.mask_point(self.world.percept.masks[k])
+            xyz = self._point(k)
             if xyz is not None:
                 i, j = self.world.map.grid.world_to_cell(xyz[0], xyz[1])
                 return {"cells": np.array([[i, j]]), "centroid": tuple(xyz),
@@ -493,7 +501,7 @@ class Executor:
                 continue
             k = cands[0][0]
             tried.add(k)
-            at = self.world.mask_point(self.world.percept.masks[k])
+            at = self._point(k)
             yield _act(action, self.world.percept.masks[k], cls)
             if self.world.last_success:
                 self.last_target = None if at is None else tuple(float(v) for v in at)

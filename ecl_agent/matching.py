@@ -50,17 +50,8 @@ def match_batch(pred: torch.Tensor, pred_valid: torch.Tensor, target: torch.Tens
     if pred_valid.shape != pred.shape[:2] or target_valid.shape != target.shape[:2]:
         raise ValueError("pred_valid / target_valid must be [B, K] / [B, L] masks")
     d = pred.shape[-1]
-    cost = (torch.cdist(pred.double(), target.double()).pow(2) / d).cpu().numpy()
-    nk = pred_valid.sum(1).tolist()
-    nl = target_valid.sum(1).tolist()
-    out = []
-    for b in range(pred.shape[0]):
-        if nk[b] == 0 or nl[b] == 0:
-            out.append((np.zeros(0, np.int64), np.zeros(0, np.int64)))
-            continue
-        rows, cols = linear_sum_assignment(cost[b, :nk[b], :nl[b]])
-        out.append((rows.astype(np.int64), cols.astype(np.int64)))
-    return out
+    cost = torch.cdist(pred.double(), target.double()).pow(2) / d
+    return match_costs(cost, pred_valid, target_valid)
 
 
 @torch.no_grad()

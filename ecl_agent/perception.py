@@ -46,10 +46,6 @@ class Percept:
                 seg[self.masks[k]] = k
         return seg
 
-    def hide_near(self, max_range: float) -> None:
-        """Forget everything within ``max_range`` m of the camera (see :meth:`hide`)."""
-        self.hide(self.ranges() < max_range)
-
     def hide(self, region: np.ndarray) -> None:
         """Forget the pixels of ``region`` (the held object): they leave the map, and the
         proposals mostly inside it are dropped."""

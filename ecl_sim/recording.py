@@ -634,9 +634,11 @@ class EpisodeRecorder:
         sem, obst, expl = (layers.get(k) for k in ("bev_semantic", "bev_obstacle", "bev_explored"))
         if sem is None and obst is None and expl is None:
             return
-        sig = _signature(sem, obst, expl)
         last = self._agent_bev_at
-        if last is not None and (sig == last[1] or step - last[0] < BEV_EVERY):
+        if last is not None and step - last[0] < BEV_EVERY:
+            return
+        sig = _signature(sem, obst, expl)
+        if last is not None and sig == last[1]:
             return
         self._agent_bev_at = (step, sig)
         s = self.stream
@@ -712,19 +714,14 @@ def _decode_image(kind: str, cells: dict, static: dict) -> np.ndarray:
         v = cells.get(name)
         return v if v is not None else static.get(name)
 
-    if kind == "EncodedImage":
-        blob = np.asarray(get("EncodedImage:blob").values.to_numpy(zero_copy_only=False),
+    if kind in ("EncodedImage", "EncodedDepthImage"):
+        blob = np.asarray(get(f"{kind}:blob").values.to_numpy(zero_copy_only=False),
                           dtype=np.uint8)
         img = cv2.imdecode(blob, cv2.IMREAD_UNCHANGED)
         if img is None:
-            raise ValueError("undecodable EncodedImage blob")
-        return img[:, :, ::-1].copy() if img.ndim == 3 else img
-    if kind == "EncodedDepthImage":
-        blob = np.asarray(get("EncodedDepthImage:blob").values.to_numpy(zero_copy_only=False),
-                          dtype=np.uint8)
-        img = cv2.imdecode(blob, cv2.IMREAD_UNCHANGED)
-        if img is None:
-            raise ValueError("undecodable EncodedDepthImage blob")
+            raise ValueError(f"undecodable {kind} blob")
+        if kind == "EncodedImage":
+            return img[:, :, ::-1].copy() if img.ndim == 3 else img
         meter = get("EncodedDepthImage:meter")
         meter = 1000.0 if meter is None else float(meter.as_py())
         return img.astype(np.float32) / np.float32(meter)

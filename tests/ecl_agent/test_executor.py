@@ -69,7 +69,7 @@ def test_percept_candidates_rank_by_probability_and_reach():
     assert [c[0] for c in p.candidates("Apple", max_distance=1.4)] == [0]
     assert p.candidates("Tomato") == []  # never the best class
     assert (p.segments()[:4] == 0).all() and (p.segments()[4:] == 1).all()
-    p.hide_near(1.0)
+    p.hide(p.ranges() < 1.0)
     assert len(p.masks) == 1 and (p.depth_for_map()[:4] == 0).all()
 
 
