@@ -26,6 +26,7 @@ from ecl_sim.camera import camera_to_world, hand_pixel, pixel_rays
 
 
 HELD_RANGE = 0.65  # metres: while holding, nearer pixels are the held object
+CHANGES_WHAT = ("SliceObject",)  # actions after which the target is another class
 
 
 class ECLAgent:
@@ -54,6 +55,7 @@ class ECLAgent:
         self._events: list[dict] = []
         self._steps = 0
         self._last_action = None
+        self._acted_at = None  # world point of the last interaction's mask
         self.holding = False
         self.silhouettes: dict[int, np.ndarray] = {}  # held object's pixels by camera tilt
         parsed = self.parser.parse(start.instruction)
@@ -68,6 +70,8 @@ class ECLAgent:
         self.last_success = bool(observation["last_action_success"])
         if self.last_success and self._last_action in ("PickupObject", "PutObject"):
             self.holding = self._last_action == "PickupObject"
+        if self.last_success and self._last_action in CHANGES_WHAT and self._acted_at is not None:
+            self.map.forget(self._acted_at)  # e.g. a tomato is slices now: map them anew
         self.tracker.update(observation["odometry"])
         self.percept = self.perception.perceive(observation)
         p = self.percept
@@ -82,6 +86,7 @@ class ECLAgent:
         except StopIteration:
             action = {"action": "Stop"}
         self._last_action = action["action"]
+        self._acted_at = self.mask_point(action["mask"]) if "mask" in action else None
         self._steps += 1
         return action
 
@@ -132,8 +137,8 @@ class ECLAgent:
                 return goal
         return frontier_goal(self.pose, self.map.grid, explored, self.map.obstacle(), visited)
 
-    def containers(self, cls: str) -> list[str]:
-        return self.container_prior.order(cls)
+    def containers(self, cls: str) -> dict[str, float]:
+        return self.container_prior.weights(cls)
 
     def mask_point(self, mask: np.ndarray):
         """World (episode-frame) xyz of a mask's median-depth pixel."""

@@ -8,10 +8,12 @@ up from it, that (object class, receptacle class) pair is counted. Counted from 
 demonstrations' own action log (``plan.low_actions``: which object was opened, which
 was picked up), never from any frame's labels. No training.
 
-:meth:`ContainerPrior.order` ranks the openable receptacle classes for a target: the
-ones it was found in most often first, then those that accept it (the receptacle's
-static affordances, as in the program templates), so the executor's last resort is
-to look inside every closed receptacle it has mapped.
+:meth:`ContainerPrior.weights` gives each openable receptacle class a probability of
+holding a target: the counts, plus a small pseudo-count for every class that accepts
+it (the receptacle's static affordances, as in the program templates), so the
+executor's last resort is to look inside every closed receptacle it has mapped. The
+executor spreads a class's probability over its mapped instances, so the one fridge
+comes before the seventh cabinet when both are as likely to hold a pot.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from ecl_sim.files import write_text_atomic
 
 CONTAINER_FILE = "container_prior.json"
 OPENABLE = tuple(c for c, v in CATALOG.items() if v.openable and v.receptacle)
+UNSEEN_COUNT = 0.5  # pseudo-count of a receptacle class that accepts the target
 
 
 def _cls(object_id: str) -> str:
@@ -63,13 +66,20 @@ class ContainerPrior:
                 counts[obj][recep] += 1
         return cls({k: dict(v) for k, v in counts.items()}, n)
 
-    def order(self, target: str) -> list[str]:
-        """Openable receptacle classes to look inside for ``target``, most likely first:
-        by the demonstrations' counts, then those whose affordances accept it."""
+    def weights(self, target: str) -> dict[str, float]:
+        """How likely ``target`` is in each openable receptacle class it may be kept in
+        (summing to 1): the demonstrations' counts, plus a pseudo-count of
+        ``UNSEEN_COUNT`` for each class whose affordances accept it; most likely first."""
         seen = self.counts.get(target, {})
-        ranked = sorted((c for c in OPENABLE if seen.get(c)), key=lambda c: (-seen[c], c))
-        accepting = [c for c in OPENABLE if c not in ranked and target in CATALOG[c].accepts]
-        return ranked + accepting
+        raw = {c: float(seen.get(c, 0)) + (UNSEEN_COUNT if target in CATALOG[c].accepts else 0.0)
+               for c in OPENABLE}
+        raw = {c: w for c, w in raw.items() if w > 0}
+        total = sum(raw.values())
+        return {c: raw[c] / total for c in sorted(raw, key=lambda c: -raw[c])}  # stable
+
+    def order(self, target: str) -> list[str]:
+        """Openable receptacle classes to look inside for ``target``, most likely first."""
+        return list(self.weights(target))
 
     def save(self, run_dir) -> Path:
         path = Path(run_dir) / CONTAINER_FILE

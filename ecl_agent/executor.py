@@ -17,8 +17,20 @@ Skills, all deterministic given the world:
   agent tilts, then re-approaches; a failed interaction tries the next proposal.
 * the Heat / Cool / Clean macros open, use and close the appliance as ALFRED's do.
 * looking inside: when mapping and exploring find no ``c``, the closed receptacles it
-  may be kept in (the world's container prior) are opened one by one, and closed again
-  -- the one it came out of after the pickup.
+  may be kept in are opened one by one, most likely first (the world's container prior
+  spread over the mapped instances), and closed again -- the one it came out of after
+  the pickup.
+* facing fixtures: receptacles to open or look into, and basins to rinse in, are
+  approached square in front of the side they face -- the side with free floor before
+  it and not behind it (:func:`front_side`); of a long row of cabinets, the nearest
+  stretch.
+* giving up on map instances: one found missing up close (moved, or a false detection)
+  or that cannot be reached after ``MAX_MISSES`` tries is forgotten, and the search goes
+  on.
+* after slicing, the slices are looked for where the object was cut (the agent's map
+  forgets what it knew there, so they map as slices); a receptacle an object was put
+  in is excluded only for that object's class.
+* "the lamp" read as one kind of lamp when the room has only the other: the other.
 
 A subgoal that cannot be completed ends the episode with ``Stop`` after logging an
 event the harness's error analysis reads (``target_not_found``, ``interaction_failed``,
@@ -33,7 +45,7 @@ from typing import Iterator, Protocol
 import numpy as np
 
 from ecl_agent import navigation
-from ecl_sim.actions import HORIZON_MAX, HORIZON_MIN, INTERACT_DISTANCE, LOOK_STEP
+from ecl_sim.actions import HORIZON_MAX, HORIZON_MIN, INTERACT_DISTANCE, LOOK_STEP, MOVE_STEP
 from ecl_sim.camera import CAMERA_HEIGHT
 from ecl_sim.catalog import CATALOG
 
@@ -41,6 +53,7 @@ REACH = INTERACT_DISTANCE - 0.06  # metres: candidates beyond this are not tried
 APPROACH = (0.4, 1.0)  # metres: ring of goal cells around a target instance
 CLOSE_APPROACH = (0.2, 0.6)
 HEAD_ON = 0.25  # metres: half-width of the band square in front of a receptacle
+CLEARANCE = 1.5  # metres: free floor looked at to tell a fixture's front from its back
 STRETCH = 0.6  # metres: a long receptacle is searched in stretches this long
 SECOND_VIEW = 0.5  # metres: a second look into a receptacle is from at least this far aside
 MAX_PARTS = 4  # doors or drawers opened per receptacle stretch
@@ -48,7 +61,16 @@ PUT_SPOT = 0.25  # metres: an object put down is looked for this close to where 
 MAX_NAV_STEPS = 120  # per navigation leg
 MAX_SEARCH_LEGS = 12  # exploration legs per GotoLocation before giving up
 MAX_LOOK_INSIDE = 10  # doors and drawers opened per episode to search inside
+SAME_SPOT = 0.5  # metres: an opened part is looked for this close to where it was opened
+MAX_MISSES = 2  # failed approaches after which a mapped instance is given up
 MIN_INSTANCE_PROB = 0.45
+TALL = 1.3  # metres: receptacles whose top is higher are looked into from farther away
+
+
+# Classes one common word names ("lamp", "light"): when the parser's choice is nowhere to
+# be found, the executor goes for the other. Only for toggled lights, where either serves
+# the instruction; an object to carry or put stays the one the parser read.
+SAME_WORD = {"DeskLamp": "FloorLamp", "FloorLamp": "DeskLamp"}
 
 
 class Unreachable(Exception):
@@ -80,7 +102,7 @@ class World(Protocol):
 
     def event(self, name: str, **fields) -> None: ...
 
-    def containers(self, cls: str) -> list[str]: ...  # closed receptacle classes to search
+    def containers(self, cls: str) -> dict[str, float]: ...  # receptacle class -> P(holds cls)
 
     def set_nav_goal(self, xy) -> None: ...
 
@@ -170,10 +192,70 @@ def split_long(inst: dict, grid, length: float = STRETCH) -> list[dict]:
     return out
 
 
+def _low(inst: dict) -> bool:
+    """Whether a receptacle instance is low enough to look into from up close (a drawer,
+    a cabinet); a tall one (a fridge) is looked into from the normal approach ring, where
+    its open door and shelves fit the view."""
+    return inst["bbox"][5] < TALL
+
+
 def axis_band(xy, grid, half_width: float = HEAD_ON) -> np.ndarray:
     """BEV cells within ``half_width`` m of the x or y line through ``xy``."""
     xs, ys = grid.centres
     return (np.abs(xs - xy[0]) <= half_width) | (np.abs(ys - xy[1]) <= half_width)
+
+
+def on_lattice(mask: np.ndarray, grid, step: float = MOVE_STEP) -> np.ndarray:
+    """The cells of ``mask`` on the agent's lattice (multiples of ``step`` m from the
+    episode start), where it can stand; all of ``mask`` when none is. Navigation
+    arrives within a tolerance of a goal cell, so without this a narrow goal band
+    would be "reached" from a lattice point beside it."""
+    xs, ys = grid.centres
+    tol = 0.6 * grid.resolution
+
+    def near(v):
+        return np.abs((v + step / 2) % step - step / 2) <= tol
+    on = mask & near(xs) & near(ys)
+    return on if on.any() else mask
+
+
+SIDES = ((1, 0), (-1, 0), (0, 1), (0, -1))  # +x, -x, +y, -y
+
+
+def clearance(bbox, side, grid, free: np.ndarray, limit: float = CLEARANCE) -> float:
+    """Metres of free floor straight out from the middle of ``bbox``'s ``side`` (a unit
+    axis direction) within ``limit`` m, counting past what stands in the way (the counter
+    a microwave stands on)."""
+    axis = 0 if side[0] else 1
+    sign = side[axis]
+    mid = [(bbox[0] + bbox[3]) / 2, (bbox[1] + bbox[4]) / 2]
+    edge = bbox[3 + axis] if sign > 0 else bbox[axis]
+    res = grid.resolution
+    n = 0
+    for k in range(int(limit / res)):
+        point = list(mid)
+        point[axis] = edge + sign * (k + 1.5) * res
+        i, j = grid.world_to_cell(*point)
+        n += bool(grid.inside(i, j) and free[i, j])
+    return n * res
+
+
+def front_side(bbox, grid, free: np.ndarray) -> tuple[int, int]:
+    """The side a fixture faces: the one with the most free floor in front of it compared
+    with behind it (a fridge's back and a counter's back stand against a wall)."""
+    return max(SIDES, key=lambda d: clearance(bbox, d, grid, free)
+               - clearance(bbox, (-d[0], -d[1]), grid, free))
+
+
+def front_band(bbox, grid, side, half_width: float = HEAD_ON) -> np.ndarray:
+    """BEV cells square in front of a fixture's ``side`` (see :func:`front_side`): within
+    ``half_width`` m of the line out of the middle of that side, beyond it."""
+    axis = 0 if side[0] else 1
+    xs, ys = grid.centres
+    along, across = (xs, ys) if axis == 0 else (ys, xs)
+    mid = (bbox[1 - axis] + bbox[4 - axis]) / 2
+    edge = bbox[3 + axis] if side[axis] > 0 else bbox[axis]
+    return (np.abs(across - mid) <= half_width) & ((along - edge) * side[axis] > 0)
 
 
 class Executor:
@@ -184,21 +266,24 @@ class Executor:
         self.program = program
         self.rng = np.random.default_rng(seed)
         self.subgoal = 0
-        self.placed_on: list[tuple] = []  # bboxes of receptacles the goal object went to
+        self.placed_on: list[tuple] = []  # (class, bbox of the receptacle it was put in)
         self.receptacle_xy: dict[str, tuple] = {}  # class -> where it was used last
         self.visited: list[tuple] = []  # exploration goals already reached or tried
         self.searched: list[tuple] = []  # receptacle instances visited to look inside
         self.opened: list[tuple] = []  # points of the doors and drawers opened to look
-        self.left_open: list[str] = []  # receptacles the next pickup came out of
+        self.left_open: list[tuple] = []  # (receptacle, part point) the next pickup came out of
         self.gone: list[tuple] = []  # mapped objects found missing up close (moved)
+        self.misses: dict[tuple, int] = {}  # mapped instance -> approaches that failed
+        self.fronts: dict[tuple, tuple] = {}  # fixture (centroid) -> the side it faces
         self.last_target: tuple | None = None  # where the last successful interaction aimed
 
     # --- driving -----------------------------------------------------------------------
     def run(self) -> Iterator[dict]:
         yield from self.look_around()
         try:
-            for k, sg in enumerate(self.program):
+            for k in range(len(self.program)):
                 self.subgoal = k
+                sg = self.program[k]  # read now: a subgoal may rewrite the rest
                 yield from getattr(self, f"_sg_{sg['action']}")(sg)
         except SubgoalFailed as e:
             self.world.event(e.event, target=e.target, subgoal=self.subgoal)
@@ -210,8 +295,10 @@ class Executor:
             yield _act("RotateLeft")
 
     # --- finding things ----------------------------------------------------------------
-    def _excluded(self, xyz) -> bool:
-        return any(_in_box(xyz, b, 0.05) for b in self.placed_on)
+    def _excluded(self, xyz, cls: str) -> bool:
+        """Whether ``xyz`` lies in a receptacle an object of ``cls`` was put in (the
+        knife put on the counter does not exclude the slices beside it)."""
+        return any(c == cls and _in_box(xyz, b, 0.05) for c, b in self.placed_on)
 
     def find(self, cls: str, avoid_placed: bool = False) -> dict | None:
         """The mapped instance of ``cls`` to go to: near where this class was used before,
@@ -219,7 +306,7 @@ class Executor:
         insts = [i for i in self.world.map.instances(cls, min_prob=MIN_INSTANCE_PROB)
                  if all(math.dist(i["centroid"][:3], g) > 0.2 for g in self.gone)]
         if avoid_placed:
-            insts = [i for i in insts if not self._excluded(i["centroid"])]
+            insts = [i for i in insts if not self._excluded(i["centroid"], cls)]
         if not insts:
             return None
         ref = self.receptacle_xy.get(cls, self.world.pose[:2])
@@ -229,7 +316,7 @@ class Executor:
     def navigate(self, goal_mask: np.ndarray, stop_when=None) -> Iterator[dict]:
         """Walk toward ``goal_mask``; returns True on arrival, False when stuck or out of
         steps, or early (True) when ``stop_when()`` holds."""
-        blocked = 0
+        blocked = turns = 0
         for _ in range(MAX_NAV_STEPS):
             if stop_when is not None and stop_when():
                 return True
@@ -239,6 +326,9 @@ class Executor:
                 return False
             if action is None:
                 return True
+            turns = turns + 1 if action != "MoveAhead" else 0
+            if turns > 8:  # two full turns on the spot: the planner is stuck here
+                return False
             yield _act(action)
             if action == "MoveAhead" and not self.world.last_success:
                 self.world.map.mark_blocked(self.world.pose)
@@ -269,7 +359,7 @@ class Executor:
             keep = []
             for c in cands:
                 xyz = self._point(c[0])
-                if xyz is None or not self._excluded(xyz):
+                if xyz is None or not self._excluded(xyz, cls):
                     keep.append(c)
             cands = keep
         return cands
@@ -280,6 +370,16 @@ class Executor:
         return ring_mask(inst["cells"], w.map.grid, approach_radii(inst["bbox"][5], close),
                          w.map.obstacle())
 
+    def _front(self, inst: dict) -> tuple[int, int]:
+        """The side a fixture faces, judged once (an open door or drawer sticking out
+        changes the free floor around it, not its front)."""
+        key = tuple(round(float(v), 1) for v in inst["centroid"][:2])
+        if key not in self.fronts:
+            w = self.world
+            self.fronts[key] = front_side(inst["bbox"], w.map.grid,
+                                          w.map.explored() & ~w.map.obstacle())
+        return self.fronts[key]
+
     def _point(self, k: int):
         """World xyz of proposal ``k`` of the current frame (None without depth)."""
         return self.world.mask_point(self.world.percept.masks[k])
@@ -287,16 +387,29 @@ class Executor:
     def approach(self, inst: dict, close: bool = False, head_on: bool = False) -> Iterator[dict]:
         """Walk to the ring around a mapped instance and face it; returns arrival. With
         ``head_on``, only ring cells square in front of it (where a 90° heading looks
-        straight at it, e.g. into an open fridge) are goals, when there are any."""
+        straight into it, e.g. into an open fridge) are goals: in front of the side it
+        faces (:func:`front_band`), else on any side, else anywhere on the ring -- the
+        first of these a path leads to (an open door may stand in front)."""
         w = self.world
         mask = self._ring(inst, close)
         if head_on:
-            square = mask & axis_band(inst["centroid"], w.map.grid)
-            mask = square if square.any() else mask
+            for band in (front_band(inst["bbox"], w.map.grid, self._front(inst)),
+                         axis_band(inst["centroid"], w.map.grid)):
+                square = on_lattice(mask & band, w.map.grid)
+                if square.any() and self._reachable(square):
+                    mask = square
+                    break
         w.set_nav_goal(inst["centroid"][:2])
         arrived = yield from self.navigate(mask)
         yield from self.face(inst["centroid"])
         return arrived
+
+    def _reachable(self, goal_mask: np.ndarray) -> bool:
+        try:
+            self.world.plan_step(goal_mask)
+        except Unreachable:
+            return False
+        return True
 
     def goto(self, cls: str, avoid_placed: bool = False, close: bool = False,
              head_on: bool = False) -> Iterator[dict]:
@@ -308,11 +421,21 @@ class Executor:
         for _ in range(MAX_SEARCH_LEGS):
             inst = self.find(cls, avoid_placed)
             if inst is not None:
-                arrived = yield from self.approach(inst, close, head_on)
+                # of a row of cabinets, the stretch nearest: its front
+                part = self._nearest_stretch(inst) if head_on else inst
+                arrived = yield from self.approach(part, close, head_on)
                 if self.visible(cls, avoid_placed):
                     return True
-                if arrived and close and CATALOG[cls].pickupable:
-                    self.gone.append(tuple(inst["centroid"][:3]))  # moved away since mapped
+                where = tuple(inst["centroid"][:3])
+                if arrived and close and (CATALOG[cls].pickupable
+                                          or not self.world.percept.candidates(cls)):
+                    # moved away since mapped, or (a fixture) not there at all: a false
+                    # detection the map held
+                    self.gone.append(where)
+                if not arrived:
+                    self.misses[where] = self.misses.get(where, 0) + 1
+                    if self.misses[where] >= MAX_MISSES:  # no way there: look elsewhere
+                        self.gone.append(where)
                 if arrived:
                     close = True  # there, but not in reach: come closer next time
                 continue
@@ -332,43 +455,69 @@ class Executor:
         found = yield from self.look_inside(cls, avoid_placed)
         return found
 
-    # --- looking inside closed receptacles ---------------------------------------------
-    def _unsearched(self, recep: str) -> list[dict]:
-        """Stretches of the mapped instances of ``recep`` (a row of drawers is one
-        instance; see :func:`split_long`) not visited to look inside, nearest first."""
+    def _nearest_stretch(self, inst: dict) -> dict:
         x, y = self.world.pose[:2]
+        return min(split_long(inst, self.world.map.grid),
+                   key=lambda i: math.hypot(i["centroid"][0] - x, i["centroid"][1] - y))
+
+    # --- looking inside closed receptacles ---------------------------------------------
+    def _stretches(self, recep: str) -> list[dict]:
+        """The mapped instances of ``recep`` cut into stretches (a row of drawers is one
+        instance; see :func:`split_long`)."""
         grid = self.world.map.grid
-        insts = [part for i in self.world.map.instances(recep, min_prob=MIN_INSTANCE_PROB)
-                 for part in split_long(i, grid)
-                 if all(math.dist(part["centroid"][:3], s) > 0.25 for s in self.searched)]
-        return sorted(insts, key=lambda i: math.hypot(i["centroid"][0] - x, i["centroid"][1] - y))
+        return [part for i in self.world.map.instances(recep, min_prob=MIN_INSTANCE_PROB)
+                for part in split_long(i, grid)]
 
     def look_inside(self, cls: str, avoid_placed: bool = False) -> Iterator[dict]:
-        """Visit the mapped closed receptacles ``cls`` may be kept in (the container
-        prior's order, nearest first) and open each door or drawer there until it shows.
-        Returns found."""
-        for recep in self.world.containers(cls):
-            for inst in self._unsearched(recep):
-                if len(self.opened) >= MAX_LOOK_INSIDE:
-                    return False
-                self.searched.append(tuple(inst["centroid"][:3]))
-                self.world.event("look_inside", target=cls, receptacle=recep)
-                yield from self.approach(inst, close=True, head_on=True)
-                found = yield from self.open_each(inst, recep, cls, avoid_placed)
-                if found:
-                    self.searched.pop()  # a second object may wait in there too
-                    return True
+        """Visit the mapped closed receptacles ``cls`` may be kept in and open each door
+        or drawer there until it shows. Most likely first: a class's probability (the
+        world's container prior) spread over its mapped stretches, so a lone fridge
+        comes before one of seven cabinets; nearest first among equals. Returns found."""
+        while len(self.opened) < MAX_LOOK_INSIDE:
+            nxt = self._next_to_search(cls)
+            if nxt is None:
+                return False
+            recep, inst = nxt
+            self.searched.append(tuple(inst["centroid"][:3]))
+            self.world.event("look_inside", target=cls, receptacle=recep)
+            yield from self.approach(inst, close=_low(inst), head_on=True)
+            found = yield from self.open_each(inst, recep, cls, avoid_placed)
+            if found:
+                self.searched.pop()  # a second object may wait in there too
+                return True
         return False
+
+    def _next_to_search(self, cls: str) -> tuple[str, dict] | None:
+        """The (receptacle class, stretch) most likely to hold ``cls`` not yet searched."""
+        x, y = self.world.pose[:2]
+        best, best_key = None, None
+        for rank, (recep, weight) in enumerate(self.world.containers(cls).items()):
+            stretches = self._stretches(recep)
+            for inst in stretches:
+                if any(math.dist(inst["centroid"][:3], s) <= 0.25 for s in self.searched):
+                    continue
+                key = (-weight / len(stretches), rank,
+                       math.hypot(inst["centroid"][0] - x, inst["centroid"][1] - y))
+                if best_key is None or key < best_key:
+                    best, best_key = (recep, inst), key
+        return best
 
     def open_each(self, inst: dict, recep: str, cls: str, avoid_placed: bool
                   ) -> Iterator[dict]:
         """Open the unopened ``recep`` parts in reach one by one (a chest's drawers are
         one mapped instance), closing each that does not hold ``cls``; the one that does
         stays open until the pickup. Returns found."""
+        stand = self.world.pose[:2]  # where the approach brought it: in front
         for _ in range(MAX_PARTS):
             if len(self.opened) >= MAX_LOOK_INSIDE:
                 return False
-            yield from self.face(inst["centroid"])  # the same view each time: parts compare
+            # back to the same view each time (a second view may have moved the agent):
+            # the parts seen compare with those opened before
+            back = yield from self.navigate(self._goal_disc(stand, radius=0.1))
+            if back:
+                yield from self.face(inst["centroid"])
+            else:
+                yield from self.approach(inst, close=_low(inst), head_on=True)
             fresh = [(k, xyz) for k, xyz in self._parts_in_view(recep)
                      if not any(_same_part(xyz, o) for o in self.opened)]
             if not fresh:
@@ -381,9 +530,9 @@ class Executor:
             found = yield from self.seek_in_view(cls, avoid_placed, around=inst)
             if found:
                 self.opened.remove(xyz)  # a second object may wait in there too
-                self.left_open.append(recep)
+                self.left_open.append((recep, xyz))
                 return True
-            yield from self.close_opened(recep)
+            yield from self.close_opened(recep, near=xyz)
         return False
 
     def _parts_in_view(self, recep: str) -> list[tuple[int, tuple]]:
@@ -426,12 +575,14 @@ class Executor:
         """Walk to the part of the approach ring around ``inst`` farthest from here (at
         least ``SECOND_VIEW`` m away) and face it; returns whether it got there."""
         w = self.world
-        ring = self._ring(inst, close=True)
+        ring = self._ring(inst, close=_low(inst))
         xs, ys = w.map.grid.centres
         x, y = w.pose[:2]
         ring &= np.hypot(xs - x, ys - y) >= SECOND_VIEW
         if not ring.any():
             return False
+        front = ring & front_band(inst["bbox"], w.map.grid, self._front(inst))
+        ring = on_lattice(front if front.any() else ring, w.map.grid)
         arrived = yield from self.navigate(ring)
         yield from self.face(inst["centroid"])
         return arrived
@@ -447,16 +598,26 @@ class Executor:
                         "bbox": (*xyz, *xyz)}
         return None
 
-    def close_opened(self, recep: str) -> Iterator[dict]:
-        """Close the open ``recep`` in view, if any is (best effort: never raises)."""
-        for _ in range(2):
-            cands = self.visible(recep)
-            if not cands:
+    def close_opened(self, recep: str, near: tuple | None = None) -> Iterator[dict]:
+        """Close the open ``recep`` in view, if any is: of the parts near the point
+        ``near`` where it was opened, the nearest to the camera first (an open drawer or
+        door sticks out toward the agent), then the next (best effort: never raises)."""
+        tried: list[tuple] = []
+        for _ in range(3):
+            parts = self._parts_in_view(recep)
+            if not parts:
                 found = yield from self.sweep(recep)
                 if not found:
                     return
-                cands = self.visible(recep)
-            yield _act("CloseObject", self.world.percept.masks[cands[0][0]], recep)
+                parts = self._parts_in_view(recep)
+            parts = [p for p in parts if not any(_same_part(p[1], t) for t in tried)]
+            if not parts:
+                return
+            if near is not None:  # stable sort: the nearest to the camera first still
+                parts.sort(key=lambda p: math.dist(p[1][:2], near[:2]) > SAME_SPOT)
+            k, xyz = parts[0]
+            tried.append(xyz)
+            yield _act("CloseObject", self.world.percept.masks[k], recep)
             if self.world.last_success:
                 return
 
@@ -486,12 +647,19 @@ class Executor:
             cands = [c for c in self.visible(cls, avoid_placed, inside) if c[0] not in tried]
             if not cands:
                 found = yield from self.sweep(cls, avoid_placed, inside)
+                far = None if (found or inside is not None or avoid_placed) \
+                    else self._seen_farther(cls)
+                if far is not None:  # in view but out of reach (an open door's inside)
+                    yield from self.approach(far, close=True)
+                    found = bool(self.visible(cls))
                 if not found:  # come closer (to the container it is in) and look again
                     yield from self.goto(container or cls, avoid_placed,
                                          close=attempt > 0 or inside is not None)
                     found = bool(self.visible(cls, avoid_placed, inside))
                     if not found and inside is not None:
                         found = yield from self.sweep(cls, avoid_placed, inside)
+                    if not found and inside is not None and container is not None:
+                        found = yield from self._view_again(cls, avoid_placed, inside, container)
                 if not found and inside is not None:  # not seen in there: take any
                     inside = None
                     found = bool(self.visible(cls, avoid_placed))
@@ -508,6 +676,23 @@ class Executor:
                 return
         raise SubgoalFailed("interaction_failed", f"{action} {cls}")
 
+    def _view_again(self, cls: str, avoid_placed: bool, inside: tuple, container: str
+                    ) -> Iterator[dict]:
+        """Look for ``cls`` ``inside`` the ``container`` it was put in from a second
+        vantage point on the container's ring (a basin's rim or a fridge door may hide it
+        from the first); returns whether it is visible in there."""
+        centre = ((inside[0] + inside[3]) / 2, (inside[1] + inside[4]) / 2)
+        insts = self.world.map.instances(container, min_prob=MIN_INSTANCE_PROB)
+        if not insts:
+            return False
+        inst = min(insts, key=lambda i: math.dist(i["centroid"][:2], centre))
+        if not (yield from self.second_view(inst)):
+            return False
+        if self.visible(cls, avoid_placed, inside):
+            return True
+        found = yield from self.sweep(cls, avoid_placed, inside)
+        return found
+
     # --- subgoals ----------------------------------------------------------------------
     def _is_second_pick(self, sg) -> bool:
         return any(p["action"] == "PutObject" and p["target"] == sg["target"]
@@ -518,24 +703,34 @@ class Executor:
         avoid = nxt is not None and nxt["action"] == "PickupObject" and self._is_second_pick(nxt)
         basin = nxt is not None and nxt["action"] == "CleanObject"  # to see into the basin
         found = yield from self.goto(sg["target"], avoid_placed=avoid, close=basin, head_on=basin)
+        other = SAME_WORD.get(sg["target"])
+        if not found and other is not None:  # "the lamp" may be the other kind of lamp
+            found = yield from self.goto(other, avoid_placed=avoid, close=basin, head_on=basin)
+            if found:
+                self.world.event("substituted", target=sg["target"], by=other)
+                self._substitute(sg["target"], other)
         if not found:
             raise SubgoalFailed("target_not_found", sg["target"])
+
+    def _substitute(self, old: str, new: str) -> None:
+        """Read ``new`` for ``old`` in the rest of the program."""
+        self.program = self.program[:self.subgoal] + [
+            {k: (new if v == old else v) for k, v in sg.items()}
+            for sg in self.program[self.subgoal:]]
 
     def _sg_PickupObject(self, sg) -> Iterator[dict]:
         yield from self.interact("PickupObject", sg["target"], self._is_second_pick(sg))
         while self.left_open:
-            yield from self.close_opened(self.left_open.pop())
+            recep, xyz = self.left_open.pop()
+            yield from self.close_opened(recep, near=xyz)
 
     def _sg_PutObject(self, sg) -> Iterator[dict]:
         recep = sg["receptacle"]
         yield from self.interact("PutObject", recep)
-        self._remember(recep)
-
-    def _remember(self, recep: str) -> None:
-        inst = self.find(recep)
-        if inst is not None:
-            self.receptacle_xy[recep] = inst["centroid"][:2]
-            self.placed_on.append(inst["bbox"])
+        box = self._put_spot(recep)  # the receptacle instance the put aimed at
+        if box is not None:
+            self.receptacle_xy[recep] = ((box[0] + box[3]) / 2, (box[1] + box[4]) / 2)
+            self.placed_on.append((sg["target"], box))
 
     def _sg_OpenObject(self, sg) -> Iterator[dict]:
         yield from self.interact("OpenObject", sg["target"])
@@ -548,6 +743,8 @@ class Executor:
 
     def _sg_SliceObject(self, sg) -> Iterator[dict]:
         yield from self.interact("SliceObject", sg["target"])
+        if self.last_target is not None:  # its slices lie there: look for them there first
+            self.receptacle_xy[f"{sg['target']}Sliced"] = self.last_target[:2]
 
     def _put_spot(self, recep: str) -> tuple | None:
         """The bbox of the mapped ``recep`` the last interaction (a put) aimed at: the one

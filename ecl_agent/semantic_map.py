@@ -49,6 +49,7 @@ BLOCK = 16  # voxels per block side (voxel hashing)
 _B3 = BLOCK ** 3
 EPS = 1e-2  # cells: a point this close below a cell boundary belongs to the upper cell
 # (absorbs the float32 drift of integrated odometry, ~1e-7 m per step)
+FORGET_RADIUS = 0.15  # metres: reach of :meth:`SemanticMap.forget` around a changed object
 
 
 @dataclass(frozen=True)
@@ -180,10 +181,12 @@ class SemanticMap:
         sigma = np.zeros(capacity, dtype=np.float32)
         hits = np.zeros(capacity, dtype=np.uint16)
         vox = np.zeros((capacity, 3), dtype=np.int16)
+        stale = np.zeros(capacity, dtype=bool)  # rows :meth:`forget` marked
         if old is not None:
             p[:n], sigma[:n], hits[:n], vox[:n] = old[:n], self._sigma[:n], self._hits[:n], \
                 self._vox[:n]
-        self._p, self._sigma, self._hits, self._vox = p, sigma, hits, vox
+            stale[:n] = self._stale[:n]
+        self._p, self._sigma, self._hits, self._vox, self._stale = p, sigma, hits, vox, stale
 
     def _rows(self, vox: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Rows of unique voxels [G, 3] (allocating new ones); returns (rows, is_new)."""
@@ -218,7 +221,8 @@ class SemanticMap:
     @property
     def nbytes(self) -> int:
         """Bytes held by the map's arrays (capacity, index, BEV caches, block dict)."""
-        arrays = [self._p, self._sigma, self._hits, self._vox, self._index, self._blocked]
+        arrays = [self._p, self._sigma, self._hits, self._vox, self._stale, self._index,
+                  self._blocked]
         arrays += [v for v in self._cache.values() if isinstance(v, np.ndarray)]
         arrays += list(self._rays.values())
         return int(sum(a.nbytes for a in arrays) + 100 * len(self._blocks))
@@ -298,7 +302,8 @@ class SemanticMap:
         group = group.reshape(-1)
         p_obs, s_obs = fusion.combine_observations(cfg.fusion, group, ukey.size, lab, table, sig)
         rows, new = self._rows(vox[first])
-        old = ~new
+        old = ~new & ~self._stale[rows]
+        self._stale[rows] = False
         if old.any():
             r = rows[old]
             p_m, s_m = fusion.fuse(cfg.fusion, self._p[r].astype(np.float32), self._sigma[r],
@@ -323,6 +328,21 @@ class SemanticMap:
         self._blocked |= np.hypot(xs - px, ys - py) <= max(radius, self.grid.resolution / 2)
         self._version += 1
         self._cache.clear()
+
+    def forget(self, xyz, radius: float = FORGET_RADIUS) -> int:
+        """Drop what the map believes about the objects within ``radius`` m of the point
+        ``xyz`` (episode frame), after an action changed what they are (a sliced tomato
+        is slices now): the next observation of those voxels replaces their class vector
+        and sigma, as if they were new, under either fusion rule. Until then they keep
+        both, so the geometry (obstacles) stays. Returns the number of voxels marked."""
+        v, _ = self._live()
+        if not len(v):
+            return 0
+        origin = np.array([self.grid.x0, self.grid.y0, self.config.z_min])
+        centres = origin + (v + 0.5) * self.config.voxel
+        near = np.linalg.norm(centres - np.asarray(xyz, float)[:3], axis=1) <= radius
+        self._stale[:self.n_voxels] |= near
+        return int(near.sum())
 
     # --- BEV maps --------------------------------------------------------------------------
     def _live(self):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from ecl_agent.container_prior import OPENABLE, ContainerPrior, pairs_from_actions
@@ -34,6 +35,40 @@ def test_order_ranks_counts_then_affordances():
     assert "Fridge" in order[2:]  # accepts eggs, never seen holding one
     assert ContainerPrior().order("Egg") == [c for c in OPENABLE if "Egg" in CATALOG[c].accepts]
     assert ContainerPrior().order("Sink") == []
+    w = prior.weights("Egg")
+    assert sum(w.values()) == pytest.approx(1.0)
+    assert w["Microwave"] == pytest.approx(5 * w["Fridge"])  # 2 + 0.5 pseudo vs 0.5
+
+
+def test_look_inside_spreads_a_class_over_its_instances():
+    """A pot was found once in a cabinet and once in a fridge: of seven cabinets and one
+    fridge, the fridge is opened first (then the nearest cabinet)."""
+    from ecl_agent.executor import Executor
+    from ecl_agent.semantic_map import BEVGrid
+
+    def inst(x, y):
+        return {"cells": np.array([[int(x / 0.05), int(y / 0.05)]]), "centroid": (x, y, 0.4),
+                "bbox": (x - 0.2, y - 0.2, 0.0, x + 0.2, y + 0.2, 0.8)}
+
+    class Map:
+        grid = BEVGrid(0.0, 0.0, 0.05, (200, 200))
+
+        def instances(self, cls, min_prob=0.5):
+            return {"Cabinet": [inst(1.0 + k, 1.0) for k in range(7)],
+                    "Fridge": [inst(8.0, 8.0)]}.get(cls, [])
+
+    class World:
+        map, pose = Map(), (1.0, 1.5, 0.0, 30.0)
+
+        def containers(self, cls):
+            return ContainerPrior({"Pot": {"Cabinet": 1, "Fridge": 1}}).weights(cls)
+
+    ex = Executor(World(), [])
+    recep, where = ex._next_to_search("Pot")
+    assert recep == "Fridge"
+    ex.searched.append(where["centroid"])
+    recep, where = ex._next_to_search("Pot")
+    assert recep == "Cabinet" and where["centroid"][:2] == (1.0, 1.0)
 
 
 def test_save_load_round_trip_and_corrupt_file(tmp_path):

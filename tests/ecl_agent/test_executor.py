@@ -117,32 +117,90 @@ def test_split_long_cuts_a_row_of_drawers_into_stretches():
     assert split_long(short, g) == [short]
 
 
-def test_oracle_agent_looks_inside_a_closed_drawer_and_closes_it_again():
-    """The only fork of kitchen_0006_p1 starts in a closed drawer: mapping and exploring
-    cannot find it; the executor must open drawers, take it, and close the drawer."""
+def run_oracle(scene: str, seed: int, task: dict, read_as: dict | None = None) -> dict:
+    """One oracle-agent episode of ``task`` in ``scene``, its program built from
+    ``read_as`` (a misreading of the task) when given, else from the task itself."""
     from ecl_sim.evaluation import Episode
     from ecl_sim.expert import run_expert
 
-    scene = "kitchen_0006_p1"
-    task = {"task_type": "pick_and_place_simple", "object_target": "Fork",
-            "parent_target": "CounterTop", "mrecep_target": None, "toggle_target": None,
-            "object_sliced": False}
+    env = HouseholdEnv(width=160, height=160)
+    try:
+        env.reset(seed=seed, options={"scene": scene, "task": task})
+        expert = run_expert(env, task)
+        ep = Episode("valid_seen", 0, scene, seed, task, "an instruction", (),
+                     expert["steps"], expert["goal_total"])
+        parser = ProgramOf()
+        parser.task = read_as or task
+        agent = ECLAgent(parser, OraclePerception(), access="oracle", name="ecl-oracle")
+        return run_episode(env, agent, ep)
+    finally:
+        env.close()
+
+
+def _task(task_type: str, obj: str, parent=None, sliced=False, toggle=None) -> dict:
+    return {"task_type": task_type, "object_target": obj, "parent_target": parent,
+            "mrecep_target": None, "toggle_target": toggle, "object_sliced": sliced}
+
+
+def test_oracle_agent_looks_inside_a_closed_drawer_and_closes_it_again():
+    """The only fork of kitchen_0006_p1 starts in a closed drawer: mapping and exploring
+    cannot find it; the executor must open drawers, take it, and close the drawer."""
+    scene, task = "kitchen_0006_p1", _task("pick_and_place_simple", "Fork", "CounterTop")
     env = HouseholdEnv(width=160, height=160)
     try:
         env.reset(seed=1, options={"scene": scene, "task": task})
         objs = env.sim.snapshot()["objects"]
-        forks = [o for o in objs.values() if o["cls"] == "Fork"]
-        assert len(forks) == 1 and objs[forks[0]["parent"]]["cls"] == "Drawer"
-        assert not objs[forks[0]["parent"]]["open"]
-        expert = run_expert(env, task)
-        ep = Episode("valid_seen", 0, scene, 1, task, "put the fork on the counter", (),
-                     expert["steps"], expert["goal_total"])
-        parser = ProgramOf()
-        parser.task = task
-        agent = ECLAgent(parser, OraclePerception(), access="oracle", name="ecl-oracle")
-        rec = run_episode(env, agent, ep)
     finally:
         env.close()
+    forks = [o for o in objs.values() if o["cls"] == "Fork"]
+    assert len(forks) == 1 and objs[forks[0]["parent"]]["cls"] == "Drawer"
+    assert not objs[forks[0]["parent"]]["open"]
+    rec = run_oracle(scene, 1, task)
     events = [e["event"] for e in rec["agent_events"]]
     assert "look_inside" in events and "target_not_found" not in events
     assert rec["success"] and rec["strict_success"], rec["agent_events"]
+
+
+def test_oracle_agent_takes_the_slices_beside_the_knife_it_put_down():
+    """After slicing, the knife goes on the counter beside the slices: that counter must
+    not hide the slices (only where a slice was delivered is excluded), and the slices
+    must be mapped as slices although the map knew a whole potato there."""
+    task = _task("pick_two_obj_and_place", "Potato", "SinkBasin", sliced=True)
+    rec = run_oracle("kitchen_2002_p0", 1942895337, task)
+    assert rec["success"] and rec["strict_success"], rec["agent_events"]
+    picked = [a for a in rec["actions"] if a["action"] == "PickupObject" and a["success"]]
+    assert [a["target_class"] for a in picked] == ["Knife", "PotatoSliced", "PotatoSliced"]
+
+
+def test_oracle_agent_turns_on_the_other_lamp_when_the_one_read_is_not_there():
+    """'the light' was read as a desk lamp; the room has a floor lamp only."""
+    task = _task("look_at_obj_in_light", "Egg", toggle="FloorLamp")
+    rec = run_oracle("kitchen_0027_p2", 341039779, task, read_as={**task, "toggle_target": "DeskLamp"})
+    assert rec["success"], rec["agent_events"]
+    assert {"event": "substituted", "target": "DeskLamp", "by": "FloorLamp"}.items() <= \
+        next(e for e in rec["agent_events"] if e["event"] == "substituted").items()
+
+
+def test_front_side_faces_the_free_floor():
+    from ecl_agent.executor import front_band, front_side
+    g = BEVGrid(0.0, 0.0, 0.05, (80, 80))
+    free = np.ones((80, 80), bool)
+    free[:12, :] = False  # a wall along x < 0.6
+    bbox = (0.6, 1.5, 0.0, 1.2, 2.3, 1.8)  # a fridge, its back to that wall
+    free[12:24, 30:46] = False  # the fridge itself
+    assert front_side(bbox, g, free) == (1, 0)
+    band = front_band(bbox, g, front_side(bbox, g, free))
+    xs, ys = g.centres
+    assert band.any() and (xs[band] > 1.2).all() and (np.abs(ys[band] - 1.9) <= 0.25).all()
+    free[:, :] = True
+    free[:, 70:] = False  # now a wall at +y, 1.1 m behind a table standing free
+    assert front_side((2.0, 2.0, 0.0, 2.4, 2.4, 0.8), g, free) == (0, -1)
+
+
+def test_an_object_put_away_excludes_its_receptacle_only_for_its_class():
+    from ecl_agent.executor import Executor
+    ex = Executor(world=None, program=[])
+    ex.placed_on.append(("PotatoSliced", (0.0, 0.0, 0.0, 0.5, 0.5, 0.9)))
+    assert ex._excluded((0.2, 0.2, 0.9), "PotatoSliced")
+    assert not ex._excluded((0.2, 0.2, 0.9), "Knife")
+    assert not ex._excluded((0.9, 0.2, 0.9), "PotatoSliced")

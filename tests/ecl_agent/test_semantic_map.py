@@ -198,3 +198,31 @@ def test_ground_truth_map_agrees_with_the_simulator():
     assert out["navgrid"]["agreement"] >= 0.9
     assert out["classes"]["precision"] >= 0.9
     assert out["classes"]["objects_seen"] >= 5 and out["classes"]["recall"] >= 0.8
+
+
+@pytest.mark.parametrize("rule", ["bayes", "max"])
+def test_forget_lets_the_next_frame_relabel_a_changed_object(rule):
+    """A tomato mapped many times is sliced: after ``forget`` around it, one frame of
+    slices is enough, under either fusion rule; its geometry stays an obstacle."""
+    depth, hit = render(POSE, [BOX])
+    m = SemanticMap(num_classes=3, config=MapConfig(fusion=rule))
+    for _ in range(5):
+        m.update(POSE, depth, hit, one_hot([0], p=0.9))
+    blocked = m.obstacle().copy()
+    cell = m.world_to_cell(2.01, 0.0)
+    assert m.forget((2.0, 0.0, 0.4), radius=1.0) > 0
+    assert (m.obstacle() == blocked).all()
+    m.update(POSE, depth, hit, one_hot([2], p=0.6))
+    assert int(np.argmax([m.class_prob(c)[cell] for c in range(3)])) == 2
+    m.update(POSE, depth, hit, one_hot([0], p=0.9))  # forgotten once, not for good
+    assert int(np.argmax([m.class_prob(c)[cell] for c in range(3)])) == 0
+
+
+def test_without_forget_one_frame_does_not_relabel():
+    depth, hit = render(POSE, [BOX])
+    m = SemanticMap(num_classes=3)
+    for _ in range(5):
+        m.update(POSE, depth, hit, one_hot([0], p=0.9))
+    m.update(POSE, depth, hit, one_hot([2], p=0.6))
+    cell = m.world_to_cell(2.01, 0.0)
+    assert int(np.argmax([m.class_prob(c)[cell] for c in range(3)])) == 0
