@@ -33,6 +33,16 @@ demonstration's own interaction masks (ALFRED ``low_actions[*].discrete_action.a
 part of the demonstration, not a label) force which proposal the interacted object's
 word is matched to (:func:`mine_anchors`, :func:`attach_anchors`).
 
+The *propagated* recipe (:mod:`ecl_agent.concept_propagation`; ``--recipe propagated`` of
+``python -m tools.train_perception concepts``; the best measured) goes further with the
+same supervision: the instance id under each interaction mask (class-agnostic, as used by
+the proposal network) carries the program word to every view of that object in its
+demonstration (:func:`anchor_instances`, :func:`propagate_labels`), including the
+receptacle the subgoal went to (:data:`LOCATION_RULES`); a cross-entropy over concepts is
+trained on those views, then self-training adds instance-level pseudo-words
+(:func:`pseudo_labels`; opened but unnamed receptacles take the most probable word the
+programs open, ``openings``). The paper's recipe above stays the default path.
+
 Calibration: ``holdout`` (10 %) of the training trajectories is kept out of training;
 on it the final model's Hungarian-matched (proposal, word) pairs -- the weak supervision
 only -- fit the scale ``s`` of ``softmax(-s d^2)`` by NLL (:func:`fit_scale`), stored

@@ -70,6 +70,9 @@ class Tally:
     confusion: dict = field(default_factory=dict)     # "gt|pred" -> count
     frames: int = 0
     confidence: list = field(default_factory=list)    # (probability, correct) per recall
+    # per proposal: (grounded class, its probability, class of the instance it covers
+    # with IoU >= 0.5 or None): the precision of each grounded class
+    groundings: list = field(default_factory=list)
 
     def add(self, gt: str, pred: str | None, prob: float | None = None):
         self.trials[gt] = self.trials.get(gt, 0) + 1
@@ -84,9 +87,12 @@ class Tally:
 
 
 def score_frame(tally: Tally, gt_masks: np.ndarray, gt_classes: list[str],
-                prop_masks: np.ndarray, prop_classes: list[str], prop_probs=None) -> None:
+                prop_masks: np.ndarray, prop_classes: list[str], prop_probs=None,
+                min_area: float = MIN_AREA) -> None:
     """Add one frame's trials: each instance takes its best-IoU proposal if IoU >= 0.5
-    (``prop_probs``: the probability of each proposal's grounded class, for calibration)."""
+    (``prop_probs``: the probability of each proposal's grounded class, for calibration).
+    Proposals of at least ``min_area`` of the frame are scored for precision
+    (``Tally.groundings``; smaller ones could only hit uncounted instances)."""
     tally.frames += 1
     if len(gt_classes) == 0:
         return
@@ -95,6 +101,15 @@ def score_frame(tally: Tally, gt_masks: np.ndarray, gt_classes: list[str],
             tally.add(g, None)
         return
     iou = iou_matrix(gt_masks, prop_masks)
+    if len(gt_classes):
+        best = iou.argmax(0)
+        big = prop_masks.reshape(len(prop_masks), -1).mean(1) >= min_area
+        for j, c in enumerate(prop_classes):
+            if not big[j]:
+                continue
+            hit = gt_classes[int(best[j])] if iou[best[j], j] >= IOU else None
+            tally.groundings.append((c, None if prop_probs is None else float(prop_probs[j]),
+                                     hit))
     for g, row in zip(gt_classes, iou):
         j = int(row.argmax())
         tally.add(g, prop_classes[j] if row[j] >= IOU else None,
@@ -127,6 +142,31 @@ def calibration(pairs, bins: int = 10) -> dict:
             "ece": float(ece), "reliability": rows, "n": int(len(p))}
 
 
+UNKNOWN_THRESHOLDS = (0.0, 0.5, 0.8)
+
+
+def precision(groundings, classes=None, thresholds=UNKNOWN_THRESHOLDS) -> dict:
+    """Precision of the grounded classes over proposals (``Tally.groundings``): of the
+    proposals (>= ``MIN_AREA``) grounded as class c with probability >= t, the fraction
+    covering (IoU >= 0.5) an instance of class c. A probability below ``t`` is read as an explicit "unknown"
+    outcome (the proposal is left out of the map). Returns ``{"per_class": {c: {"t":
+    {"n", "precision"}}}, "micro": {"t": {"n", "precision", "kept"}}}`` over ``classes``
+    (default: every grounded class)."""
+    rows = [g for g in groundings if classes is None or g[0] in classes]
+    out = {"per_class": {}, "micro": {}}
+    for t in thresholds:
+        key = f"{t:g}"
+        kept = [g for g in rows if g[1] is None or g[1] >= t]
+        ok = sum(g[0] == g[2] for g in kept)
+        out["micro"][key] = {"n": len(kept), "precision": _acc(ok, len(kept)),
+                             "kept": _acc(len(kept), len(rows))}
+        for c in sorted({g[0] for g in rows}):
+            kc = [g for g in kept if g[0] == c]
+            out["per_class"].setdefault(c, {})[key] = {
+                "n": len(kc), "precision": _acc(sum(g[2] == c for g in kc), len(kc))}
+    return out
+
+
 def summarize(tally: Tally, learnable=None) -> dict:
     """Accuracy (overall / small / large, and over the ``learnable`` classes when given:
     those that occur as program words in training), proposal recall, per-class rows and
@@ -144,6 +184,8 @@ def summarize(tally: Tally, learnable=None) -> dict:
         out[f"trials{name}"] = n
     out["frames"] = tally.frames
     out["calibration"] = calibration(tally.confidence)
+    out["precision"] = precision(tally.groundings,
+                                 None if learnable is None else set(learnable))
     if learnable is not None:
         out["unlearnable_classes"] = sorted(c for c in tally.trials if c not in learnable)
     out["per_class"] = {c: {"size": "small" if is_small(c) else "large",
@@ -175,6 +217,12 @@ def markdown_tables(summary: dict, title: str = "Grounding accuracy") -> str:
         lines += [f"calibration of the grounded class's probability (recalled instances): "
                   f"mean {cal['mean_max_prob']:.3f}, accuracy {cal['accuracy']:.3f}, "
                   f"ECE {cal['ece']:.3f} ({cal['n']} instances)", ""]
+    prec = (summary.get("precision") or {}).get("micro") or {}
+    if prec:
+        lines += ["precision of the grounded class over proposals (probability below t = "
+                  "'unknown'): " + "; ".join(
+                      f"t={t}: {pct(r['precision'])} % of {r['n']} (kept {pct(r['kept'])} %)"
+                      for t, r in prec.items()), ""]
     for size in ("small", "large"):
         lines += [f"### {size} objects", "", "| class | instances | recall@0.5 % | accuracy % |",
                   "|---|---:|---:|---:|"]
@@ -253,5 +301,5 @@ def evaluate_grounding(data, split, proposal_model, concept_model, *, max_frames
                      else proposal_model(f["rgb"]))
             idx, prob = concept_model.ground(props)
             score_frame(tallies[mode], gt_masks, gt_classes, props.masks,
-                        [concept_model.classes[k] for k in idx], prob)
+                        [concept_model.classes[k] for k in idx], prob, min_area)
     return {m: (summarize(tl, learnable), tl) for m, tl in tallies.items()}

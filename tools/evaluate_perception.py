@@ -75,6 +75,10 @@ def grounding_metrics(models: Path, args, out: Path, notes: list) -> dict:
     metrics["probability_mode"] = cm.probability_mode
     metrics["calibration"] = pred["calibration"]
     metrics["oracle_calibration"] = orc["calibration"]
+    metrics["precision"] = pred["precision"]["micro"]
+    metrics["oracle_precision"] = orc["precision"]["micro"]
+    metrics["precision_per_class"] = pred["precision"]["per_class"]
+    metrics["oracle_precision_per_class"] = orc["precision"]["per_class"]
     metrics["per_class"] = pred["per_class"]
     metrics["oracle_per_class"] = orc["per_class"]
     return metrics
@@ -141,7 +145,8 @@ def main(argv=None) -> int:
         print(json.dumps(result))
     else:
         for k, v in result.items():
-            if k not in ("per_class", "oracle_per_class"):
+            if k not in ("per_class", "oracle_per_class", "precision_per_class",
+                         "oracle_precision_per_class"):
                 print(f"{k}: {_fmt(v)}")
     return 0
 

@@ -3,10 +3,15 @@
     python -m tools.train_perception proposals --data runs/data/d160 --out runs/models/proposals
     python -m tools.train_perception concepts --data runs/data/d160 \\
         --proposals-dir runs/models/proposals --out runs/models/concepts
-    # the best-measured recipe (train on instance-mask proposals; anchored variant):
+    # the previous session's recipe (instance-mask proposals; anchored variant):
     python -m tools.train_perception concepts --data runs/data/d160 \\
         --proposals-dir runs/models/proposals --proposals oracle --objective ce \\
         --prior 1 --negatives 1 [--anchored] --steps 2000 --out runs/models/concepts_v2
+    # the best-measured recipe: interaction-mask anchors propagated along instance ids
+    # (+ self-training); --recipe paper (the default) is the paper's ablation path:
+    python -m tools.train_perception concepts --recipe propagated --openings \\
+        --data runs/data/d160 --proposals-dir runs/models/proposals \\
+        --out runs/models/concepts_best
 """
 
 from __future__ import annotations
@@ -55,7 +60,9 @@ def add_concepts_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParse
                    help="train on the network's proposals or ground-truth instance masks")
     p.add_argument("--language-model", default="all-MiniLM-L6-v2",
                    help="encoder name for the word embeddings (e.g. bert-base-uncased)")
-    p.add_argument("--steps", type=int, default=1500, help="optimisation steps")
+    p.add_argument("--steps", type=int, default=None,
+                   help="optimisation steps (paper: default 1500; propagated: steps before "
+                        "self-training, default 500)")
     p.add_argument("--lr", type=float, default=5e-4, help="AdamW learning rate")
     p.add_argument("--warmup", type=float, default=0.0,
                    help="fraction of steps with uniform soft matching before Hungarian")
@@ -70,17 +77,73 @@ def add_concepts_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParse
                    help="fraction of steps drawing single-word frames only")
     p.add_argument("--holdout", type=float, default=0.1,
                    help="fraction of trajectories held out to calibrate probabilities")
-    p.add_argument("--batch-size", type=int, default=32, help="frames per step")
+    p.add_argument("--batch-size", type=int, default=None,
+                   help="frames per step (paper; default 32) or rows (propagated; 128)")
     p.add_argument("--anchored", action="store_true",
                    help="variant: anchor words with the demonstration's interaction masks")
+    p.add_argument("--recipe", choices=["paper", "propagated"], default="paper",
+                   help="paper: frame-level Hungarian matching of program words (and the "
+                        "options above); propagated: interaction-mask anchors carried along "
+                        "the instance id through the whole demonstration, cross-entropy, "
+                        "self-training (uses --variant, --steps, --lr, --holdout, --seed)")
+    g = p.add_argument_group("propagated recipe")
+    g.add_argument("--stride", type=int, default=1,
+                   help="every n-th frame of each demonstration is used")
+    g.add_argument("--min-area", type=float, default=None,
+                   help="smallest view trained on, image fraction (default 0.002)")
+    g.add_argument("--balance", type=float, default=0.5,
+                   help="class balance: rows drawn with weight count(word)**-balance")
+    g.add_argument("--self-train", type=int, default=None,
+                   help="self-training rounds on un-anchored instances (default 1)")
+    g.add_argument("--self-train-steps", type=int, default=500,
+                   help="steps per self-training round")
+    g.add_argument("--self-train-threshold", type=float, default=None,
+                   help="mean probability over an instance's views for a pseudo-word "
+                        "(default 0.9)")
+    g.add_argument("--openings", action=argparse.BooleanOptionalAction, default=None,
+                   help="self-training: receptacles opened without a program word take "
+                        "the most probable word the programs open (default on)")
+    g.add_argument("--share-scenes", action="store_true",
+                   help="pool anchors over the demonstrations of one scene (same ids)")
+    g.add_argument("--holdout-scenes", action=argparse.BooleanOptionalAction, default=None,
+                   help="hold out whole scenes for calibration (default on)")
+    p.add_argument("--threads", type=int, default=1, help="torch threads")
     _add_seed_and_progress(p, "random seed")
     return p
+
+
+PROPAGATED_DEFAULTS = {"steps": 500, "self_train": 1, "self_train_threshold": 0.9,
+                       "min_area": 0.002, "batch_size": 128, "openings": True,
+                       "holdout_scenes": True}
+
+
+def run_propagated(args) -> dict:
+    from ecl_agent import concept_propagation as cp
+
+    def pick(name):
+        v = getattr(args, name)
+        return PROPAGATED_DEFAULTS[name] if v is None else v
+    return cp.train_propagated(
+        args.data, args.out, proposals_dir=args.proposals_dir, variant=args.variant,
+        steps=pick("steps"), seed=args.seed, progress=not args.no_progress,
+        batch_size=pick("batch_size"), lr=args.lr, holdout=args.holdout, stride=args.stride,
+        min_area=pick("min_area"), balance=args.balance, self_train=pick("self_train"),
+        self_train_steps=args.self_train_steps,
+        self_train_threshold=pick("self_train_threshold"),
+        language_model=args.language_model, openings=pick("openings"),
+        share_scenes=args.share_scenes, holdout_scenes=pick("holdout_scenes"))
 
 
 def run_concepts(args) -> dict:
     import torch
     from ecl_agent import concepts as cc
-    torch.set_num_threads(1)
+    torch.set_num_threads(getattr(args, "threads", None) or 1)
+    if getattr(args, "recipe", "paper") == "propagated":
+        return run_propagated(args)
+    if getattr(args, "batch_size", None) is None:
+        args.batch_size = 32
+    if getattr(args, "steps", None) is None:
+        args.steps = 1500
     samples = None
     if args.anchored:
         from ecl_agent.proposals import ProposalModel

@@ -3,6 +3,7 @@ import pytest
 import torch
 
 from ecl_agent import concepts as cc
+from ecl_agent import concept_propagation as cp
 from ecl_agent.concept_words import PHRASES, phrase, vocabulary
 from ecl_agent.proposals import Proposals
 from ecl_sim.catalog import CATALOG, UnknownClassError
@@ -210,3 +211,175 @@ def test_model_without_a_fitted_scale_uses_the_papers_rule():
     with pytest.raises(ValueError, match="scale"):
         cc.ConceptModel(cc.ProjectionMLP(d_out=8), torch.randn(3, 8), ["Apple", "Mug", "Cup"],
                         probability_mode="calibrated")
+
+
+# ---------------------------------------------------------------- propagated recipe
+
+def low(high_idx, action, mask):
+    return {"high_idx": high_idx, "api_action": {"action": action},
+            "discrete_action": {"args": {"mask": mask}}}
+
+
+def test_mine_location_anchors_names_the_receptacle_gone_to():
+    td = {"plan": {"high_pddl": [step("GotoLocation", ["Fridge"], 0),
+                                 step("CoolObject", ["Apple"], 1),
+                                 step("GotoLocation", ["SinkBasin"], 2),
+                                 step("CleanObject", ["Apple"], 3),
+                                 step("GotoLocation", ["Apple"], 4),
+                                 step("PickupObject", ["Apple"], 5)],
+                   "low_actions": [low(1, "OpenObject", [1, 2]), low(1, "PickupObject", [3, 1]),
+                                   low(3, "PutObject", [4, 1]), low(3, "ToggleObjectOn", [5, 1]),
+                                   low(5, "OpenObject", [6, 1])]}}
+    # toggles in CleanObject are the faucet (not the sink); a Goto to the object itself
+    # names no receptacle; PickupObject's own mask is mine_anchors' business
+    assert cp.mine_location_anchors(td) == {0: {"Fridge": [1, 2]}, 2: {"SinkBasin": [4, 1]}}
+
+
+def fake_demo(monkeypatch, frames: dict, lows, highs):
+    """A demonstration held in memory: ``frames`` {index: instance map}."""
+    from ecl_sim import dataset as ds
+    monkeypatch.setattr(ds, "load_frame", lambda d, i: {"instance": frames[i]})
+    return {"plan": {"high_pddl": highs, "low_actions": lows}}
+
+
+def test_anchor_instances_identifies_the_instance_under_the_mask(monkeypatch):
+    from ecl_sim import dataset as ds
+    inst = np.zeros((8, 8), np.int32)
+    inst[:4, :4], inst[4:, 4:] = 7, 9
+    m_apple = ds.encode_mask(inst == 7)
+    m_fridge = (inst == 9).copy()
+    m_fridge[7, 7] = False                              # masks need not be exact
+    m_fridge = ds.encode_mask(m_fridge)
+    td = fake_demo(monkeypatch, {0: inst, 1: inst},
+                   [low(0, "PickupObject", m_apple), low(1, "PutObject", m_fridge)],
+                   [step("PickupObject", ["Apple"], 0), step("PutObject", ["Apple", "Fridge"], 1)])
+    # no instance_table in the demonstration: nothing class-like can be read
+    assert cp.anchor_instances("demo", td) == {7: "Apple", 9: "Fridge"}
+    # a mask hitting no instance well (IoU < 0.5) anchors nothing
+    weak = np.zeros((8, 8), bool)
+    weak[0, 0] = True
+    td2 = fake_demo(monkeypatch, {0: inst}, [low(0, "PickupObject", ds.encode_mask(weak))],
+                    [step("PickupObject", ["Apple"], 0)])
+    assert cp.anchor_instances("demo", td2) == {}
+
+
+def test_propagation_labels_every_view_of_the_same_instance_only():
+    wi = {c: i for i, c in enumerate(vocabulary())}
+    cache = {"traj": torch.tensor([0, 0, 0, 0, 1, 1]),
+             "instance": torch.tensor([5, 3, 5, 5, 5, 3])}
+    lab = cp.propagate_labels(cache, {0: {5: "Apple"}, 1: {3: "Fridge"}}, wi)
+    assert lab.tolist() == [wi["Apple"], -1, wi["Apple"], wi["Apple"], -1, wi["Fridge"]]
+
+
+def test_pseudo_labels_vote_over_an_instances_views():
+    # instance (0, 1): 4 confident views of class 2; (0, 2): 4 ambiguous views;
+    # (0, 3): 1 confident view (< min_views)
+    cache = {"traj": torch.zeros(9, dtype=torch.long),
+             "instance": torch.tensor([1, 1, 1, 1, 2, 2, 2, 2, 3])}
+    d2 = torch.full((9, 4), 10.0)
+    d2[:4, 2] = 0.0
+    d2[4:8, :2] = 0.0
+    d2[8, 1] = 0.0
+    allowed = torch.ones(4, dtype=torch.bool)
+    rows = torch.ones(9, dtype=torch.bool)
+    rows[0] = False                                      # an anchored row is left as is
+    pl = cp.pseudo_labels(d2, cache, rows, 5.0, allowed, threshold=0.9, min_views=2)
+    assert pl.tolist() == [-1, 2, 2, 2, -1, -1, -1, -1, -1]
+    allowed[2] = False                                   # classes without words: never
+    assert (cp.pseudo_labels(d2, cache, rows, 5.0, allowed, 0.9, 2) == -1).all()
+
+
+def instance_cache(classes, n_traj=10, views=6, seed=0):
+    """Per trajectory one instance per class, each seen in ``views`` frames (feature =
+    class prototype + noise); returns protos, cache, anchors (class of instance 1 and 2)."""
+    rng = np.random.default_rng(seed)
+    protos = rng.normal(size=(len(classes), cc.FEATURE_DIM)).astype(np.float32)
+    feats, traj, inst, anchors = [], [], [], {}
+    for t in range(n_traj):
+        for k in range(len(classes)):
+            for v in range(views):
+                feats.append(protos[k] + 0.3 * rng.normal(size=cc.FEATURE_DIM))
+                traj.append(t)
+                inst.append(k + 1)
+        anchors[t] = {1 + (t % len(classes)): classes[t % len(classes)],
+                      1 + ((t + 1) % len(classes)): classes[(t + 1) % len(classes)]}
+    n = len(traj)
+    cache = {"features": torch.tensor(np.stack(feats)).half(), "traj": torch.tensor(traj),
+             "frame": torch.zeros(n, dtype=torch.long), "instance": torch.tensor(inst),
+             "area": torch.full((n,), 0.05), "dirs": [f"t{t}" for t in range(n_traj)]}
+    return protos, cache, anchors
+
+
+@pytest.mark.parametrize("variant", ["words", "learned"])
+def test_train_propagated_writes_a_standard_calibrated_checkpoint(tmp_path, variant):
+    classes = vocabulary()[:4]
+    protos, cache, anchors = instance_cache(classes, n_traj=12)
+    summary = cp.train_propagated(None, tmp_path, proposals_dir=None, variant=variant,
+                                  steps=60, batch_size=32, lr=2e-3, progress=False,
+                                  holdout=0.25, self_train=1, self_train_steps=20,
+                                  self_train_threshold=0.5, cache=cache, anchors=anchors)
+    assert summary["pairs"] > 0 and summary["holdout_pairs"] > 0
+    assert summary["self_train_rounds"] and summary["self_train_rounds"][0]["pseudo_rows"] > 0
+    model = cc.ConceptModel.load(tmp_path)               # the agent's loader, unchanged
+    assert model.probability_mode == "calibrated" and model.config["recipe"] == "propagated"
+    assert sorted(model.config["word_counts"]) == sorted(classes)
+    p = model.probabilities(protos)
+    assert p.shape == (4, len(CATALOG)) and np.allclose(p.sum(1), 1, atol=1e-5)
+    assert [model.classes[i] for i in p.argmax(1)] == classes
+
+
+def test_train_propagated_needs_anchors(tmp_path):
+    classes = vocabulary()[:3]
+    _, cache, _ = instance_cache(classes, n_traj=2)
+    with pytest.raises(ValueError, match="no propagated"):
+        cp.train_propagated(None, tmp_path, proposals_dir=None, steps=2, progress=False,
+                            cache=cache, anchors={0: {}, 1: {}})
+
+
+def test_share_anchors_pools_a_scenes_demonstrations():
+    anchors = {0: {5: "Drawer"}, 1: {7: "Apple"}, 2: {5: "Cabinet"}, 3: {5: "Mug"}}
+    shared = cp.share_anchors(anchors, ["kitchen_1", "kitchen_1", "bath_2", "kitchen_1"])
+    # id 5 in kitchen_1: Drawer vs Mug is a tie -> dropped; other scenes untouched
+    assert shared[0] == shared[1] == shared[3] == {7: "Apple"}
+    assert shared[2] == {5: "Cabinet"}
+    held = cp.trajectory_holdout(["a", "b", "c", "d"], 0.5, groups=["s", "s", "t", "t"])
+    assert held in ({0, 1}, {2, 3})                      # whole scenes held out
+
+
+def test_opened_instances_and_openable_words(monkeypatch):
+    from ecl_sim import dataset as ds
+    inst = np.zeros((8, 8), np.int32)
+    inst[:4, :4], inst[4:, 4:] = 7, 9
+    td = fake_demo(monkeypatch, {0: inst, 1: inst},
+                   [low(0, "OpenObject", ds.encode_mask(inst == 9)),
+                    low(1, "PickupObject", ds.encode_mask(inst == 7))],
+                   [step("PickupObject", ["Knife"], 0), step("PickupObject", ["Knife"], 1)])
+    assert cp.opened_instances("demo", td) == {9}
+
+
+def test_openings_pseudo_label_only_openable_words(tmp_path):
+    classes = vocabulary()[:4]
+    protos, cache, anchors = instance_cache(classes, n_traj=12)
+    # instance 3 of every demonstration is opened without a word: it may only take
+    # an openable word (here classes[2], its true one, or classes[0])
+    opened = {t: {3} for t in range(12)}
+    anchors = {t: {i: w for i, w in a.items() if i != 3} for t, a in anchors.items()}
+    summary = cp.train_propagated(None, tmp_path, proposals_dir=None, variant="words",
+                                  steps=60, batch_size=32, lr=2e-3, progress=False,
+                                  holdout=0.25, self_train=1, self_train_steps=10,
+                                  self_train_threshold=0.99, cache=cache, anchors=anchors,
+                                  openings=True, opened=opened,
+                                  openable=[classes[0], classes[2]])
+    assert summary["self_train_rounds"][0]["pseudo_rows"] > 0
+    assert cc.ConceptModel.load(tmp_path).config["openings"] is True
+
+
+def test_train_propagated_leaves_a_finished_run_alone(tmp_path):
+    classes = vocabulary()[:3]
+    _, cache, anchors = instance_cache(classes, n_traj=4)
+    kw = dict(proposals_dir=None, variant="learned", steps=5, batch_size=8, progress=False,
+              holdout=0.0, cache=cache, anchors=anchors)
+    cp.train_propagated(None, tmp_path, **kw)
+    before = (tmp_path / "concepts.pt").stat().st_mtime_ns
+    again = cp.train_propagated(None, tmp_path, **kw)
+    assert again["resumed_from"] == 5 and (tmp_path / "concepts.pt").stat().st_mtime_ns == before

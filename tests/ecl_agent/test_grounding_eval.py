@@ -96,3 +96,24 @@ def test_calibration_and_learnable_accuracy():
     assert s["per_class"]["Fridge"]["learnable"] is False
     assert "unlearnable" in ge.markdown_tables(s)
     assert "grounding_acc_learnable" not in ge.summarize(tally)
+
+
+def test_precision_of_grounded_classes_with_an_unknown_threshold():
+    inst, table = scene()
+    gt, classes = ge.visible_instances(inst, table, min_area=0.01)
+    tally = ge.Tally()
+    props = masks_of(inst, [1, 2, 3])
+    # Apple right (0.9), Fridge called Apple (0.4), the tiny Mug covers no counted instance
+    ge.score_frame(tally, gt, classes, props, ["Apple", "Apple", "Mug"],
+                   np.array([0.9, 0.4, 0.95], np.float32), min_area=0.0)
+    pr = ge.precision(tally.groundings, thresholds=(0.0, 0.5))
+    assert pr["per_class"]["Apple"]["0"] == {"n": 2, "precision": 0.5}
+    assert pr["per_class"]["Apple"]["0.5"] == {"n": 1, "precision": 1.0}
+    assert pr["per_class"]["Mug"]["0"] == {"n": 1, "precision": 0.0}
+    assert pr["micro"]["0.5"]["kept"] == pytest.approx(2 / 3)
+    only = ge.precision(tally.groundings, classes={"Mug"}, thresholds=(0.0,))
+    assert list(only["per_class"]) == ["Mug"]
+    assert "precision" in ge.summarize(tally)
+    skip = ge.Tally()                       # by default proposals below MIN_AREA are not scored
+    ge.score_frame(skip, gt, classes, props, ["Apple", "Apple", "Mug"])
+    assert [g[0] for g in skip.groundings] == ["Apple", "Apple"]

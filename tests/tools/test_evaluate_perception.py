@@ -82,3 +82,55 @@ def test_missing_models_give_nulls_with_notes(tmp_path, capsys):
     result = json.loads(capsys.readouterr().out)
     assert all(result[k] is None for k in KEYS)
     assert len(result["notes"]) == 2
+
+
+def write_demos(root, split="train", n_traj=4, n_frames=3):
+    """Demonstrations whose only supervision is PickupObject(Apple) with its interaction
+    mask on instance 1 (and an instance table deliberately naming it a Mug: training
+    must never read it)."""
+    split_dir = root / split
+    for t in range(n_traj):
+        frames = [synthetic_frame(10 * t + i) for i in range(n_frames)]
+        mask = ds.encode_mask(frames[0][1] == 1)
+        traj_data = {
+            "task_id": f"d{t}", "task_type": "pick_and_place_simple", "pddl_params": {},
+            "scene": {}, "turk_annotations": {"anns": [{"task_desc": "", "high_descs": []}]},
+            "plan": {"high_pddl": [{"high_idx": 0, "discrete_action":
+                                    {"action": "PickupObject", "args": ["Apple"]}}],
+                     "low_actions": [{"high_idx": 0, "api_action": {"action": "PickupObject"},
+                                      "discrete_action": {"args": {"mask": mask}}}]},
+            "frames": n_frames,
+            "images": [{"low_idx": i, "high_idx": 0} for i in range(n_frames)],
+            "image_size": {"height": 64, "width": 64},
+            "instance_table": {"1": ["Mug_0", "Mug"], "2": ["Fridge_0", "Fridge"],
+                               "3": ["Mug_1", "Mug"]}}
+        tmp, entry = ds.write_trajectory(
+            split_dir, traj_data,
+            [(rgb, np.ones((64, 64), np.float32), inst) for rgb, inst in frames],
+            {"pose": [[0, 0, 0, 0]] * n_frames})
+        ds.commit_trajectory(tmp, entry)
+
+
+def test_propagated_recipe_end_to_end_through_the_cli(tmp_path, tiny_models, capsys):
+    from ecl_agent import concepts as cc
+    from tools import train_perception
+    data = tmp_path / "data"
+    write_demos(data)
+    write_split(data)
+    out = tmp_path / "prop"
+    assert train_perception.main([
+        "concepts", "--recipe", "propagated", "--variant", "learned", "--openings",
+        "--data", str(data), "--proposals-dir", str(tiny_models / "proposals"),
+        "--out", str(out), "--steps", "4", "--self-train", "1", "--self-train-steps", "2",
+        "--batch-size", "8", "--holdout", "0", "--no-progress"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["recipe"] == "propagated" and summary["pairs"] > 0
+    model = cc.ConceptModel.load(out)
+    # the word comes from the program (Apple), not from the instance table (Mug)
+    assert model.config["word_counts"] == {"Apple": 4}
+    assert evaluate_perception.main(["--models", str(tiny_models), "--data", str(data),
+                                     "--concepts", str(out), "--json",
+                                     "--out", str(tmp_path / "eval")]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["concepts"] == str(out) and "precision" in result
+    assert set(result["precision"]) == {"0", "0.5", "0.8"}

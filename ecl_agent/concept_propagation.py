@@ -1,0 +1,544 @@
+"""The propagated recipe of the concept learner: interaction-mask anchors carried along
+the instance id through a demonstration, then cross-entropy and one round of
+self-training (see the comment below). Trains the same :class:`ConceptModel`
+checkpoint as :mod:`ecl_agent.concepts`, which holds the paper's recipe.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+from tqdm import tqdm
+
+from ecl_agent import checkpoint
+from ecl_agent.concept_words import vocabulary
+from ecl_agent.concepts import (
+    CHECKPOINT,
+    FEATURE_DIM,
+    INIT_SCALE,
+    TEMPERATURE,
+    UNIFORMITY_WEIGHT,
+    VARIANTS,
+    LearnedEncoding,
+    ProjectionMLP,
+    fit_scale,
+    holdout_split,
+    mine_anchors,
+    sq_distances,
+    uniformity_loss,
+    word_targets,
+)
+
+# --------------------------------------------------------------------------------------
+# Propagated recipe: interaction-mask anchors carried along the instance id
+# --------------------------------------------------------------------------------------
+#
+# The anchored variant uses an interaction mask only in the frame the action was taken
+# from. The *instance id* of the interacted object (class-agnostic: the proposal network
+# is trained on the same ids) identifies that object in every other frame of the same
+# demonstration, so one interaction labels tens of views of the object, from afar and
+# from other angles, plus the receptacles (Drawer, Cabinet, Fridge ...) it was opened,
+# closed or put into. Training is then a plain cross-entropy over concepts (logits
+# ``-s d^2`` to the word vectors, as in the other objectives) on the propagated
+# (proposal, word) pairs, optionally followed by self-training: instances of the
+# training demonstrations nobody interacted with get a pseudo-word when the model's
+# probabilities, averaged over all views of the instance, are confident. No category
+# label of any pixel or instance is read: the word comes from the program, the instance
+# from the interaction mask.
+
+PROPAGATE_MIN_IOU = 0.5      # interaction mask vs instance mask to identify the instance
+PROPAGATE_MIN_AREA = 0.002   # views smaller than this image fraction are not trained on
+SELF_TRAIN_THRESHOLD = 0.9   # mean probability over an instance's views for a pseudo-word
+SELF_TRAIN_MIN_VIEWS = 3
+
+
+# (high-level action, low-level action) whose mask is the receptacle the agent went to:
+# the argument of the subgoal's preceding ``GotoLocation`` (a program word), used when
+# it differs from the subgoal's own object (e.g. ``GotoLocation(Fridge)`` then
+# ``CoolObject(Apple)``: its Open / Put / Close masks are the fridge's). Toggles inside
+# ``CleanObject`` are the faucet, not the sink it went to: not listed.
+LOCATION_RULES = {("PickupObject", "OpenObject"), ("PickupObject", "CloseObject"),
+                  ("CleanObject", "PutObject"), ("CoolObject", "OpenObject"),
+                  ("CoolObject", "CloseObject"), ("CoolObject", "PutObject"),
+                  ("HeatObject", "OpenObject"), ("HeatObject", "CloseObject"),
+                  ("HeatObject", "PutObject"), ("HeatObject", "ToggleObjectOn"),
+                  ("HeatObject", "ToggleObjectOff"), ("SliceObject", "OpenObject"),
+                  ("SliceObject", "CloseObject")}
+
+
+def mine_location_anchors(traj_data: dict, classes=None) -> dict[int, dict[str, list]]:
+    """Like :func:`mine_anchors` for the interactions of ``LOCATION_RULES``: the mask's
+    object is the argument of the last ``GotoLocation`` before the subgoal (skipped when
+    that is the subgoal's own object). Program words only; no class of any pixel."""
+    vocab = set(classes if classes is not None else vocabulary())
+    high = traj_data["plan"]["high_pddl"]
+    location, loc_of = None, {}
+    for h in high:
+        act = h["discrete_action"]
+        if act["action"] == "GotoLocation" and act["args"]:
+            location = act["args"][0]
+        loc_of[int(h["high_idx"])] = location
+    out: dict[int, dict[str, list]] = {}
+    for j, low in enumerate(traj_data["plan"]["low_actions"]):
+        mask = (low.get("discrete_action", {}).get("args") or {}).get("mask")
+        if not mask:
+            continue
+        hi = int(low["high_idx"])
+        h = high[hi]["discrete_action"]
+        if (h["action"], low["api_action"]["action"]) not in LOCATION_RULES:
+            continue
+        word = loc_of.get(hi)
+        if word is None or word not in vocab or (h["args"] and word == h["args"][0]):
+            continue
+        out.setdefault(j, {})[word] = mask
+    return out
+
+
+def instance_under(instance: np.ndarray, mask: np.ndarray, min_iou: float) -> int | None:
+    """The instance id (> 0) of the ``instance`` frame best overlapping the bool ``mask``,
+    when their IoU reaches ``min_iou``; else None."""
+    if not mask.any():
+        return None
+    ids, inter = np.unique(instance[mask], return_counts=True)
+    keep = ids > 0
+    ids, inter = ids[keep], inter[keep]
+    if len(ids) == 0:
+        return None
+    area = np.array([(instance == i).sum() for i in ids])
+    iou = inter / (area + mask.sum() - inter)
+    k = int(iou.argmax())
+    return int(ids[k]) if iou[k] >= min_iou else None
+
+
+def anchor_instances(traj_dir, traj_data: dict | None = None, classes=None,
+                     min_iou: float = PROPAGATE_MIN_IOU,
+                     locations: bool = True) -> dict[int, str]:
+    """``{instance id: word}`` of one demonstration: the instance under each interaction
+    mask (:func:`mine_anchors`; the instance id with IoU >= ``min_iou`` to the mask in the
+    frame the action was taken from) gets the program word of that interaction. An
+    instance voted for several words keeps the majority word (ties: dropped). Instance
+    ids are class-agnostic; no class of any pixel is read. ``locations``: also the
+    receptacle interactions of :func:`mine_location_anchors`."""
+    from ecl_sim import dataset as ds
+    td = traj_data if traj_data is not None else ds.load_trajectory(traj_dir, verify=False)
+    votes: dict[int, dict[str, int]] = {}
+    mined = mine_anchors(td, classes)
+    if locations:
+        for frame, by_word in mine_location_anchors(td, classes).items():
+            for w, rle in by_word.items():
+                mined.setdefault(frame, {}).setdefault(w, rle)
+    for frame, by_word in mined.items():
+        inst = np.asarray(ds.load_frame(traj_dir, frame)["instance"])
+        for w, rle in by_word.items():
+            i = instance_under(inst, ds.decode_mask(rle, inst.shape), min_iou)
+            if i is not None:
+                v = votes.setdefault(i, {})
+                v[w] = v.get(w, 0) + 1
+    out = {}
+    for i, v in votes.items():
+        best = max(v.values())
+        top = [w for w, c in v.items() if c == best]
+        if len(top) == 1:
+            out[i] = top[0]
+    return out
+
+
+OPEN_ACTIONS = ("OpenObject", "CloseObject")
+
+
+def opened_instances(traj_dir, traj_data: dict | None = None,
+                     min_iou: float = PROPAGATE_MIN_IOU) -> set[int]:
+    """Instance ids under the masks of every ``OpenObject`` / ``CloseObject`` of one
+    demonstration, named by the program or not (e.g. the drawer opened inside
+    ``PickupObject(Knife)``): objects known to be *openable*, without a word."""
+    from ecl_sim import dataset as ds
+    td = traj_data if traj_data is not None else ds.load_trajectory(traj_dir, verify=False)
+    out = set()
+    for j, low in enumerate(td["plan"]["low_actions"]):
+        mask = (low.get("discrete_action", {}).get("args") or {}).get("mask")
+        if not mask or low["api_action"]["action"] not in OPEN_ACTIONS:
+            continue
+        inst = np.asarray(ds.load_frame(traj_dir, j)["instance"])
+        i = instance_under(inst, ds.decode_mask(mask, inst.shape), min_iou)
+        if i is not None:
+            out.add(i)
+    return out
+
+
+def openable_words(data, split: str = "train", classes=None) -> list[str]:
+    """The words the split's programs open (``OpenObject(word)``): program words only."""
+    from ecl_sim import dataset as ds
+    vocab = set(classes if classes is not None else vocabulary())
+    out = set()
+    for d in ds.trajectory_dirs(data, split):
+        for h in ds.load_trajectory(d, verify=False)["plan"]["high_pddl"]:
+            a = h["discrete_action"]
+            if a["action"] == "OpenObject" and a["args"] and a["args"][0] in vocab:
+                out.add(a["args"][0])
+    return sorted(out)
+
+
+def propagate_labels(cache: dict, anchors: dict[int, dict[int, str]],
+                     word_index: dict[str, int]) -> torch.Tensor:
+    """long [N]: the concept index of every row of an instance cache whose (trajectory,
+    instance id) was anchored (``anchors``: trajectory index -> {instance id: word}),
+    -1 elsewhere: every view of an anchored instance in its demonstration gets the word."""
+    labels = torch.full((len(cache["traj"]),), -1, dtype=torch.long)
+    traj, inst = cache["traj"].tolist(), cache["instance"].tolist()
+    for r, (t, i) in enumerate(zip(traj, inst)):
+        w = anchors.get(t, {}).get(i)
+        if w is not None and w in word_index:
+            labels[r] = word_index[w]
+    return labels
+
+
+def scene_of(traj_dir) -> str:
+    """The scene identity of a demonstration (``traj_data["scene"]["scene_id"]``; the
+    folder name when absent)."""
+    from ecl_sim import dataset as ds
+    sc = ds.load_trajectory(traj_dir, verify=False).get("scene")
+    if isinstance(sc, dict) and sc.get("scene_id"):
+        return str(sc["scene_id"])
+    return sc if isinstance(sc, str) and sc else Path(traj_dir).name
+
+
+def share_anchors(anchors: dict[int, dict[int, str]], scenes: list[str]) -> dict:
+    """Anchors pooled over the demonstrations of one scene: an instance id is the same
+    physical object in every demonstration of its scene (class-agnostic, like the ids
+    within one demonstration), so an object anchored in one demonstration is labelled in
+    the others too. Conflicting words of one (scene, id): majority, ties dropped.
+    Returns the same form (trajectory index -> {instance id: word})."""
+    votes: dict[tuple, dict[str, int]] = {}
+    for t, inst in anchors.items():
+        for i, w in inst.items():
+            v = votes.setdefault((scenes[t], i), {})
+            v[w] = v.get(w, 0) + 1
+    pooled: dict[str, dict[int, str]] = {}
+    for (sc, i), v in votes.items():
+        best = max(v.values())
+        top = [w for w, c in v.items() if c == best]
+        if len(top) == 1:
+            pooled.setdefault(sc, {})[i] = top[0]
+    return {t: dict(pooled.get(scenes[t], {})) for t in range(len(scenes))}
+
+
+def extract_instances(data, split: str, proposal_model, stride: int = 1,
+                      progress: bool = True) -> dict:
+    """Oracle-proposal (instance-mask) features of every ``stride``-th frame of a split:
+    ``features`` float16 [N, 1024], ``traj`` / ``frame`` / ``instance`` long [N] (the
+    trajectory's index in ``dirs``, the frame, the class-agnostic instance id), ``area``
+    float [N] (image fraction), ``dirs`` (trajectory folders)."""
+    from ecl_sim import dataset as ds
+    dirs = [str(d) for d in ds.trajectory_dirs(data, split)]
+    rec = {k: [] for k in ("features", "traj", "frame", "instance", "area")}
+    for t, d in enumerate(tqdm(dirs, desc=f"instance features ({split})",
+                               disable=not progress)):
+        td = ds.load_trajectory(d, verify=False)
+        n = len(td["images"])
+        for i in range(0, n, stride):
+            f = ds.load_frame(d, i)
+            inst = np.asarray(f["instance"])
+            o = proposal_model.oracle(f["rgb"], inst)
+            ids = np.unique(inst)
+            ids = ids[ids > 0]
+            if len(o) == 0:
+                continue
+            rec["features"].append(torch.from_numpy(o.features).half())
+            rec["traj"] += [t] * len(o)
+            rec["frame"] += [i] * len(o)
+            rec["instance"] += [int(k) for k in ids]
+            rec["area"].append(torch.from_numpy(
+                o.masks.reshape(len(o), -1).mean(1).astype(np.float32)))
+    return {"features": (torch.cat(rec["features"]) if rec["features"]
+                         else torch.zeros(0, FEATURE_DIM).half()),
+            "traj": torch.tensor(rec["traj"], dtype=torch.long),
+            "frame": torch.tensor(rec["frame"], dtype=torch.long),
+            "instance": torch.tensor(rec["instance"], dtype=torch.long),
+            "area": torch.cat(rec["area"]) if rec["area"] else torch.zeros(0),
+            "dirs": dirs}
+
+
+def cached_instances(data, split: str, proposals_dir, stride: int = 1,
+                     progress: bool = True) -> dict:
+    """:func:`extract_instances`, cached under ``proposals_dir/feature_cache/`` keyed by
+    the split, the stride and the proposal checkpoint."""
+    from ecl_agent.proposals import CHECKPOINT as PCK, ProposalModel
+    ck = Path(proposals_dir) / f"{PCK}.pt"
+    key = hashlib.sha256(json.dumps(["instances", str(Path(data).resolve()), split, stride,
+                                     ck.stat().st_mtime_ns, ck.stat().st_size])
+                         .encode()).hexdigest()[:16]
+    path = Path(proposals_dir) / "feature_cache" / f"instances_{split}_{key}.pt"
+    if path.exists():
+        return checkpoint.load(path)["model"]
+    cache = extract_instances(data, split, ProposalModel.load(proposals_dir), stride, progress)
+    checkpoint.save(path, {"model": cache})
+    return cache
+
+
+def trajectory_holdout(dirs: list[str], fraction: float, seed: int = 0,
+                       groups: list[str] | None = None) -> set[int]:
+    """Indices of the trajectories held out for calibration (same hash rule as
+    :func:`holdout_split`); with ``groups`` (e.g. scenes) whole groups are held out."""
+    if fraction <= 0:
+        return set()
+    keys = groups if groups is not None else dirs
+    fake = [{"traj_dir": k} for k in sorted(set(keys))]
+    _, held = holdout_split(fake, fraction, seed)
+    held_keys = {s["traj_dir"] for s in held}
+    return {t for t, k in enumerate(keys) if k in held_keys}
+
+
+@torch.no_grad()
+def _project_all(mlp, feats: torch.Tensor, chunk: int = 4096) -> torch.Tensor:
+    mlp.eval()
+    out = torch.cat([mlp(feats[i:i + chunk].float()) for i in range(0, len(feats), chunk)]) \
+        if len(feats) else torch.zeros(0, mlp.net[-1].out_features)
+    mlp.train()
+    return out
+
+
+def pseudo_labels(d2: torch.Tensor, cache: dict, rows: torch.Tensor, scale: float,
+                  allowed: torch.Tensor, threshold: float = SELF_TRAIN_THRESHOLD,
+                  min_views: int = SELF_TRAIN_MIN_VIEWS) -> torch.Tensor:
+    """long [N] pseudo-words (-1 = none) for the unlabelled ``rows`` (bool [N]): each
+    (trajectory, instance) averages ``softmax(-scale d2)`` over its views among ``rows``;
+    an instance seen in >= ``min_views`` views whose mean probability of its argmax class
+    (restricted to the ``allowed`` concepts: those with program words) is >= ``threshold``
+    gives that class to all its views."""
+    out = torch.full((len(d2),), -1, dtype=torch.long)
+    idx = torch.nonzero(rows)[:, 0]
+    if len(idx) == 0:
+        return out
+    logits = (-scale * d2[idx]).masked_fill(~allowed, -1e9)
+    p = torch.softmax(logits, 1)
+    key = cache["traj"][idx] * 100_000 + cache["instance"][idx]
+    uniq, inv = torch.unique(key, return_inverse=True)
+    sums = torch.zeros(len(uniq), p.shape[1]).index_add_(0, inv, p)
+    cnt = torch.bincount(inv, minlength=len(uniq)).float()
+    mean = sums / cnt[:, None]
+    conf, cls = mean.max(1)
+    ok = (conf >= threshold) & (cnt >= min_views)
+    lab = torch.where(ok, cls, torch.full_like(cls, -1))
+    out[idx] = lab[inv]
+    return out
+
+
+def train_propagated(data, out, *, proposals_dir, variant: str = "words", steps: int = 3000,
+                     seed: int = 0, progress: bool = True, batch_size: int = 256,
+                     lr: float = 5e-4, holdout: float = 0.1, stride: int = 1,
+                     min_area: float = PROPAGATE_MIN_AREA, balance: float = 0.5,
+                     self_train: int = 0, self_train_steps: int = 1000,
+                     self_train_threshold: float = SELF_TRAIN_THRESHOLD,
+                     language_model: str = "all-MiniLM-L6-v2", split: str = "train",
+                     cache: dict | None = None, anchors: dict | None = None,
+                     share_scenes: bool = False, scenes: list | None = None,
+                     openings: bool = False, opened: dict | None = None,
+                     openable: list | None = None, holdout_scenes: bool = False,
+                     checkpoint_every: int = 500) -> dict:
+    """Train the concept learner on instance-propagated interaction anchors (the
+    ``--recipe propagated`` of the training CLI); writes ``out/concepts.pt`` in the same
+    format as :func:`train_concepts` (loads with :class:`ConceptModel`).
+
+    * pairs: every view (oracle instance-mask proposal, area >= ``min_area``) of every
+      instance anchored by an interaction mask (:func:`anchor_instances`) gets the
+      program word (:func:`propagate_labels`);
+    * loss: cross-entropy over concepts of ``-s d^2`` (``s`` learned); rows drawn with
+      probability ``count(word) ** -balance`` / ``views(instance)`` (class balance and
+      no dominance by long-watched instances); variant "learned" adds the uniformity term;
+    * ``share_scenes``: anchors pooled over the demonstrations of a scene
+      (:func:`share_anchors`; the hold-out is then drawn by scene);
+    * ``self_train`` rounds of ``self_train_steps`` more steps, each adding pseudo-words
+      (:func:`pseudo_labels`) for un-anchored instances of the training demonstrations;
+      ``openings``: instances opened or closed without a program word
+      (:func:`opened_instances`) take the most probable of the words the programs open
+      (:func:`openable_words`), whatever the confidence;
+    * ``holdout``: trajectories kept out; the scale of the probabilities is fitted on
+      their propagated pairs (:func:`fit_scale`) into ``config["calibration"]``;
+      ``holdout_scenes``: whole scenes are held out (calibration on unseen rooms, as at
+      test time; always so with ``share_scenes``).
+
+    Deterministic given ``seed``. Not resumable mid-run: it retrains from scratch, except
+    that a finished checkpoint of the same recipe, variant, steps and seed in ``out`` is
+    left as is (its summary is returned)."""
+    if variant not in VARIANTS:
+        raise ValueError(f"variant: expected one of {VARIANTS}, got {variant!r}")
+    out = Path(out)
+    classes = vocabulary()
+    word_index = {c: i for i, c in enumerate(classes)}
+    prev = checkpoint.latest(out, CHECKPOINT)
+    if prev is not None:
+        pc = prev.get("config", {})
+        want = {"recipe": "propagated", "variant": variant, "seed": seed,
+                "steps": steps + self_train * self_train_steps}
+        if all(pc.get(k) == v for k, v in want.items()) and int(prev["step"]) >= want["steps"]:
+            return {"recipe": "propagated", "steps": want["steps"], "resumed_from": want["steps"],
+                    "pairs": pc.get("pairs"), "calibration": pc.get("calibration", {}),
+                    "self_train_rounds": pc.get("self_train_rounds", []),
+                    "checkpoint": str(out / f"{CHECKPOINT}.pt"), "seconds": 0.0}
+    if cache is None:
+        cache = cached_instances(data, split, proposals_dir, stride, progress)
+    dirs = list(cache["dirs"])
+    if anchors is None:
+        anchors = {t: anchor_instances(d) for t, d in
+                   enumerate(tqdm(dirs, desc="anchor instances", disable=not progress))}
+    if (share_scenes or holdout_scenes) and scenes is None:
+        scenes = [scene_of(d) for d in dirs]
+    if share_scenes:
+        held_t = trajectory_holdout(dirs, holdout, seed, groups=list(scenes))
+        # held-out scenes stay out of the pooling: their anchors label only themselves
+        train_anchors = share_anchors({t: a for t, a in anchors.items() if t not in held_t},
+                                      list(scenes))
+        anchors = {t: (anchors.get(t, {}) if t in held_t else train_anchors.get(t, {}))
+                   for t in range(len(dirs))}
+    else:
+        held_t = trajectory_holdout(dirs, holdout, seed,
+                                    groups=list(scenes) if holdout_scenes else None)
+    labels = propagate_labels(cache, anchors, word_index)
+    is_held = torch.tensor([t in held_t for t in cache["traj"].tolist()], dtype=torch.bool) \
+        if len(held_t) else torch.zeros(len(labels), dtype=torch.bool)
+    open_rows = torch.zeros(len(labels), dtype=torch.bool)
+    if openings:
+        if opened is None:
+            opened = {t: opened_instances(d) for t, d in enumerate(dirs)}
+        if openable is None:
+            openable = openable_words(data, split, classes)
+        open_map = {t: {i: "?" for i in ids} for t, ids in opened.items()}
+        open_rows = (propagate_labels(cache, open_map, {"?": 0}) >= 0) & (labels < 0)
+    big = cache["area"] >= min_area
+    word_counts: dict[str, int] = {}
+    for t, inst in anchors.items():
+        if t in held_t:
+            continue
+        for w in inst.values():
+            word_counts[w] = word_counts.get(w, 0) + 1
+    allowed = torch.tensor([c in word_counts for c in classes], dtype=torch.bool)
+    torch.manual_seed(seed)
+    if variant == "words":
+        fixed, encoding = word_targets(classes, language_model), None
+        dim = fixed.shape[1]
+    else:
+        dim, fixed = 384, None
+        encoding = LearnedEncoding(len(classes), dim, seed)
+    mlp = ProjectionMLP(FEATURE_DIM, 1024, dim)
+    log_scale = nn.Parameter(torch.tensor(float(np.log(INIT_SCALE))))
+    params = list(mlp.parameters()) + [log_scale] + \
+        (list(encoding.parameters()) if encoding else [])
+    total_steps = steps + self_train * self_train_steps
+    opt = torch.optim.AdamW(params, lr=lr, weight_decay=1e-4)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=total_steps,
+                                                pct_start=0.05)
+    feats = cache["features"]
+    config = {"variant": variant, "recipe": "propagated", "proposals": "oracle",
+              "steps": total_steps, "base_steps": steps, "seed": seed,
+              "batch_size": batch_size, "lr": lr, "language_model": language_model,
+              "temperature": TEMPERATURE, "data": str(data), "split": split,
+              "proposals_dir": str(proposals_dir), "stride": stride, "min_area": min_area,
+              "balance": balance, "self_train": self_train,
+              "self_train_steps": self_train_steps,
+              "self_train_threshold": self_train_threshold, "holdout": holdout,
+              "share_scenes": share_scenes, "openings": openings,
+              "holdout_scenes": holdout_scenes or share_scenes,
+              "objective": "ce", "word_counts": word_counts, "dim": dim,
+              "anchored_instances": int(sum(len(v) for t, v in anchors.items()
+                                            if t not in held_t))}
+
+    def targets_now():
+        return fixed if encoding is None else encoding()
+
+    def draw_probs(lab):
+        rows = (lab >= 0) & big & ~is_held
+        p = torch.zeros(len(lab), dtype=torch.float64)
+        if not rows.any():
+            return p, rows
+        cls_n = torch.bincount(lab[rows], minlength=len(classes)).double()
+        key = cache["traj"] * 100_000 + cache["instance"]
+        _, inv = torch.unique(key[rows], return_inverse=True)
+        views = torch.bincount(inv).double()[inv]
+        p[rows] = cls_n[lab[rows]].pow(-balance) / views
+        return p / p.sum(), rows
+
+    history, rounds = [], []
+    cur = labels.clone()
+    probs, rows = draw_probs(cur)
+    if not rows.any():
+        raise ValueError("no propagated (proposal, word) pairs: no interaction mask matched "
+                         "an instance")
+    config["pairs"] = int(rows.sum())
+    rng_np = np.random.default_rng(seed)
+    t0 = time.time()
+    mlp.train()
+    bar = tqdm(range(total_steps), desc=f"concepts (propagated, {variant})",
+               disable=not progress)
+    for step in bar:
+        if step >= steps and (step - steps) % self_train_steps == 0:
+            with torch.no_grad():
+                d2 = sq_distances(_project_all(mlp, feats), targets_now().detach())
+            # confidences on the held-out scale: the training scale is over-confident
+            hr = (labels >= 0) & is_held & big
+            st_scale = (fit_scale(d2[hr], labels[hr], "sq")["scale"] if hr.any()
+                        else float(log_scale.detach().exp()))
+            pl = pseudo_labels(d2, cache, (labels < 0) & ~is_held & big & ~open_rows,
+                               st_scale, allowed, self_train_threshold)
+            if openings and open_rows.any():
+                # opened but unnamed receptacles: the most probable openable word
+                op = torch.tensor([c in set(openable) for c in classes]) & allowed
+                po = pseudo_labels(d2, cache, open_rows & ~is_held & big, st_scale, op,
+                                   threshold=0.0, min_views=1)
+                pl = torch.where(po >= 0, po, pl)
+            cur = torch.where(labels >= 0, labels, pl)
+            probs, rows = draw_probs(cur)
+            rounds.append({"step": step, "scale": st_scale, "pseudo_rows": int((pl >= 0).sum()),
+                           "pairs": int(rows.sum())})
+        idx = torch.from_numpy(rng_np.choice(len(cur), batch_size, p=probs.numpy()))
+        x = feats[idx].float()
+        tg = targets_now()
+        logits = -log_scale.exp() * sq_distances(mlp(x), tg)
+        loss = F.cross_entropy(logits, cur[idx])
+        total = loss if encoding is None else loss + UNIFORMITY_WEIGHT * uniformity_loss(tg)
+        opt.zero_grad()
+        total.backward()
+        opt.step()
+        sched.step()
+        history.append(float(loss.detach()))
+        bar.set_postfix(loss=f"{history[-1]:.4f}")
+        if (step + 1) % checkpoint_every == 0 and step + 1 < total_steps:
+            _save_propagated(out, mlp, encoding, fixed, log_scale, opt, step + 1, config,
+                             classes, history, {}, rounds)
+    cal = {}
+    tg = targets_now().detach()
+    hr = (labels >= 0) & is_held & big
+    if hr.any():
+        d2 = sq_distances(_project_all(mlp, feats[hr]), tg)
+        cal = {"sq": fit_scale(d2, labels[hr], "sq"),
+               "inv": fit_scale(d2, labels[hr], "inv")}
+    _save_propagated(out, mlp, encoding, fixed, log_scale, opt, total_steps, config, classes,
+                     history, cal, rounds)
+    tail = history[-100:]
+    return {"recipe": "propagated", "steps": total_steps, "pairs": config["pairs"],
+            "anchored_instances": config["anchored_instances"],
+            "holdout_pairs": int(hr.sum()), "self_train_rounds": rounds,
+            "final_loss": float(np.mean(tail)) if tail else None, "calibration": cal,
+            "learnable_classes": len(word_counts),
+            "seconds": round(time.time() - t0, 1), "checkpoint": str(out / f"{CHECKPOINT}.pt")}
+
+
+def _save_propagated(out, mlp, encoding, fixed, log_scale, opt, step, config, classes,
+                     history, cal, rounds):
+    mlp.eval()
+    tg = fixed if encoding is None else encoding().detach()
+    cfg = dict(config, train_scale=float(log_scale.detach().exp()), calibration=cal,
+               self_train_rounds=rounds)
+    payload = {"model": mlp.state_dict(), "optimizer": opt.state_dict(), "step": step,
+               "config": cfg, "classes": classes, "targets": tg.clone(),
+               "history": history, "log_scale": log_scale.detach().clone()}
+    if encoding is not None:
+        payload["encoding"] = encoding.state_dict()
+    checkpoint.save(Path(out) / f"{CHECKPOINT}.pt", payload)
+    mlp.train()
