@@ -30,7 +30,9 @@ Training (:func:`train_parser`) is resumable: ``<out_dir>/parser.pt`` (written w
 :mod:`ecl_agent.checkpoint` every ``ckpt_every`` steps and at the end) holds the
 trainable weights, the optimizer, the step and the config; the batch order and
 dropout of step ``s`` depend only on ``(seed, s)``, so a resumed run equals an
-uninterrupted one.
+uninterrupted one. Augmentation: a ``mask_rate`` share of the word pieces (or, with
+``mask_words``, of the whole words) of each batch is replaced by [MASK], so the heads
+also learn to read a word's context ("coffee [MASK]").
 """
 
 from __future__ import annotations
@@ -401,6 +403,7 @@ class TrainConfig:
     weight_decay: float = 0.01
     negative_rate: float = 0.1     # share of each batch that is out-of-domain text
     mask_rate: float = 0.15        # share of word pieces replaced by [MASK] (augmentation)
+    mask_words: bool = False       # mask whole words (all their pieces) instead of pieces
     ckpt_every: int = 250
     seed: int = 0
 
@@ -445,7 +448,8 @@ def _step_batch(step, examples, negatives, cfg, model_cfg, tokenizer):
     batch = tokenizer(texts, padding=True, truncation=True, max_length=model_cfg.max_length,
                       return_tensors="pt")
     if cfg.mask_rate > 0:
-        batch["input_ids"] = _mask_tokens(batch, tokenizer, cfg.mask_rate)
+        mask = _mask_words if cfg.mask_words else _mask_tokens
+        batch["input_ids"] = mask(batch, tokenizer, cfg.mask_rate)
     return batch, encode_targets(tasks, model_cfg)
 
 
@@ -459,6 +463,21 @@ def _mask_tokens(batch: dict, tokenizer, rate: float) -> torch.Tensor:
     return ids
 
 
+def _mask_words(batch, tokenizer, rate: float) -> torch.Tensor:
+    """Input ids with a ``rate`` share of the words replaced by [MASK], every word piece
+    of a chosen word ("ref ##ri ##ger ##ated"), so the heads learn to read the context
+    of a word they do not know ("coffee [MASK]" is a mug); torch's generator, per step."""
+    ids = batch["input_ids"].clone()
+    for row in range(ids.shape[0]):
+        words = batch.word_ids(row)
+        n_words = max((w for w in words if w is not None), default=-1) + 1
+        drop = (torch.rand(n_words) < rate).tolist()
+        for col, w in enumerate(words):
+            if w is not None and drop[w]:
+                ids[row, col] = tokenizer.mask_token_id
+    return ids
+
+
 def _save(out_dir: Path, net, opt, step, model_cfg, cfg, extra: dict) -> Path:
     payload = {"model": net.trainable_state(), "optimizer": opt.state_dict(), "step": step,
                "config": {"parser": asdict(model_cfg), "train": asdict(cfg)}, **extra}
@@ -468,7 +487,8 @@ def _save(out_dir: Path, net, opt, step, model_cfg, cfg, extra: dict) -> Path:
 def train_parser(out_dir: str | Path, *, examples: list[dict] | None = None, steps: int = 450,
                  seed: int = 0, progress: bool = True, model_name: str = DEFAULT_MODEL,
                  train_layers: int = 2, batch_size: int = 32, ckpt_every: int = 250,
-                 negative_rate: float = 0.1, mask_rate: float = 0.15) -> dict:
+                 negative_rate: float = 0.1, mask_rate: float = 0.15,
+                 mask_words: bool = False) -> dict:
     """Fine-tune the parser on ``examples`` (default: 20,000 generated train-split
     instructions, cached in ``<out_dir>/cache``) for ``steps`` steps; resumes from
     ``<out_dir>/parser.pt`` if present. Returns a summary dict (steps, resumed_from,
@@ -482,7 +502,8 @@ def train_parser(out_dir: str | Path, *, examples: list[dict] | None = None, ste
     examples = check_examples(examples if examples is not None
                               else _default_examples(out_dir, progress))
     cfg = TrainConfig(steps=steps, batch_size=batch_size, ckpt_every=ckpt_every,
-                      negative_rate=negative_rate, mask_rate=mask_rate, seed=seed)
+                      negative_rate=negative_rate, mask_rate=mask_rate,
+                      mask_words=mask_words, seed=seed)
     model_cfg = ParserConfig(model_name=model_name, train_layers=train_layers)
     negatives = negative_texts(examples, max(64, len(examples) // 10), seed) \
         if negative_rate > 0 else []

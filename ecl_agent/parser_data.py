@@ -55,7 +55,7 @@ HUMAN_SOURCES: tuple[str, ...] = ("human", "refined", "paraphrase")
 DEFAULT_TRAIN_EXAMPLES = 20000
 DEFAULT_HELDOUT_EXAMPLES = 2000
 TRAIN_CATALOG_SHARE = 0.25  # share of training examples drawn from catalog_tasks()
-GENERATOR_VERSION = "2"  # part of the cache key of generated examples
+GENERATOR_VERSION = "3"  # part of the cache key of generated examples
 
 
 # --------------------------------------------------------------------------------------
@@ -141,15 +141,29 @@ def catalog_tasks() -> dict[str, list[dict]]:
     return out
 
 
+@functools.cache
+def _catalog_groups(task_type: str) -> list[list[dict]]:
+    """:func:`catalog_tasks` of one type grouped by destination (parent, movable
+    receptacle, lamp), in a fixed order."""
+    groups: dict[tuple, list[dict]] = {}
+    for task in catalog_tasks()[task_type]:
+        key = (task["parent_target"], task["mrecep_target"], task["toggle_target"])
+        groups.setdefault(key, []).append(task)
+    return [groups[k] for k in sorted(groups, key=str)]
+
+
 def _catalog_example(i: int, seed: int, language_split: str) -> dict:
-    """Example ``i`` drawn from :func:`catalog_tasks` (no scene; a random knife, a
-    random start receptacle that accepts the object, random referring attributes)."""
+    """Example ``i`` drawn from :func:`catalog_tasks` (no scene; a destination uniform
+    over those the type allows, so a toilet paper holder that accepts one class is as
+    common as a counter; a random knife, a random start receptacle that accepts the
+    object, random referring attributes)."""
     from ecl_sim.catalog import CATALOG, KNIVES
     from ecl_sim.language import describe, referring_details
     from ecl_sim.programs import build_program
     rng = np.random.default_rng([seed, i, 1])
     task_type = TASK_TYPES[int(rng.integers(len(TASK_TYPES)))]
-    combos = catalog_tasks()[task_type]
+    groups = _catalog_groups(task_type)
+    combos = groups[int(rng.integers(len(groups)))]
     task = dict(combos[int(rng.integers(len(combos)))])
     knife = KNIVES[int(rng.integers(len(KNIVES)))]
     obj = task["object_target"]

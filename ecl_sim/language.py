@@ -13,6 +13,11 @@ so a model trained on seen splits meets new words and shapes at test time.
 ``UNSEEN_ONLY_TERMS`` lists the pool; :func:`_check_pools` guarantees at import that no
 seen text can contain any of it.
 
+Phrases two classes share (``AMBIGUOUS_PHRASES``: "lamp", "knife", "towel") are mostly
+traded for a distinct one (``AMBIGUOUS_AVOID``), so most text says which class it means;
+the goal's receptacle is sometimes placed by a landmark fixture ("the drawer next to the
+stove", ``LANDMARK_RATE``) so that a reader learns that the first noun is the receptacle.
+
 Example:
     >>> import numpy as np
     >>> task = {"task_type": "pick_clean_then_place_in_recep", "object_target": "Mug",
@@ -43,6 +48,8 @@ from ecl_sim.tasks import TASK_TYPES
 
 TYPO_RATE = 0.025     # fraction of sentences that get one character-level typo
 DETAIL_RATE = 0.35    # chance an object with given details is referred to by them
+AMBIGUOUS_AVOID = 0.6  # chance a drawn shared phrase ("lamp") is replaced by a distinct one
+LANDMARK_RATE = 0.12  # chance the goal's receptacle is placed by a landmark ("by the sink")
 
 # --------------------------------------------------------------------------------------
 # Lexicon: noun phrases per class, (phrases in every split, phrases only in unseen splits)
@@ -95,7 +102,8 @@ _NOUNS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "StoveBurner": (("stove", "burner", "stove burner", "stovetop"), ("cooktop",)),
     "Cabinet": (("cabinet", "cupboard", "storage cabinet", "cabinet under the sink",
                  "cupboard below the sink"), ()),
-    "Drawer": (("drawer", "kitchen drawer"), ()),
+    "Drawer": (("drawer", "kitchen drawer", "drawer under the sink", "drawer below the counter"),
+               ()),
     "Shelf": (("shelf", "shelving"), ("ledge",)),
     "GarbageCan": (("garbage can", "trash can", "bin", "trash", "garbage", "trash bin",
                     "garbage bin"), ("wastebasket", "recycling bin")),
@@ -106,7 +114,8 @@ _NOUNS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "TowelHolder": (("towel holder", "towel rack", "towel bar"), ("towel rail",)),
     "HandTowelHolder": (("hand towel holder", "towel ring", "hand towel rack"),
                         ("hand towel rail",)),
-    "ToiletPaperHanger": (("toilet paper holder", "toilet paper hanger"), ("toilet roll holder",)),
+    "ToiletPaperHanger": (("toilet paper holder", "toilet paper hanger", "toilet paper dispenser",
+                           "paper holder", "toilet paper roller"), ("toilet roll holder",)),
     "DeskLamp": (("desk lamp", "lamp", "table lamp", "light"), ("reading lamp",)),
     "FloorLamp": (("floor lamp", "lamp", "standing lamp", "light"), ("tall lamp",)),
 }
@@ -267,9 +276,10 @@ _UNSEEN_VERBS: dict[str, tuple[str, ...]] = {
 }
 # Adjectives for the state a task leaves its object in.
 _STATE_ADJ: dict[str, tuple[str, ...]] = {
-    "clean": ("clean", "cleaned", "washed", "rinsed", "clean", "wet"),
-    "heat": ("heated", "warm", "warmed", "hot", "cooked", "microwaved"),
-    "cool": ("cold", "chilled", "cooled", "cool"),
+    "clean": ("clean", "cleaned", "washed", "rinsed", "clean", "wet", "spotless", "polished",
+              "scrubbed"),
+    "heat": ("heated", "warm", "warmed", "hot", "cooked", "microwaved", "steaming"),
+    "cool": ("cold", "chilled", "cooled", "cool", "frozen", "ice cold"),
 }
 _UNSEEN_ADJ = {"clean": ("cleansed",), "heat": ("reheated",), "cool": ("refrigerated",)}
 _STATE_OF = {"pick_clean_then_place_in_recep": "clean", "pick_heat_then_place_in_recep": "heat",
@@ -400,6 +410,7 @@ _GOAL_TEMPLATES: dict[str, dict[str, tuple[str, ...]]] = {
             "{put} {a_obj} {mprep} {a_mrecep} {prep} {the_recep}",
             "{move} {the_obj} {mprep} {the_mrecep} to {the_recep}",
             "{put} {the_obj} and {the_mrecep} {prep} {the_recep}",
+            "{put} {the_mrecep} and {the_obj} {prep} {the_recep}",
         ),
         "terse": ("{obj} {mprep} {mrecep} {at} {recep}", "{mrecep} with {obj} to {recep}",
                   "{mrecep} of {objs} {at} {the_recep}", "{a_mrecep} {with_obj} {at} {the_recep}"),
@@ -426,8 +437,8 @@ _UNSEEN_WRAPPERS = {"polite": ("would you mind {core_ing}?",),
 # Each unseen-only template contains one of these; seen templates contain none.
 _UNSEEN_MARKERS = ("supposed to", "would you mind", "would be great", "make your way")
 
-_GOAL_SHAPES = (("imperative", 0.44), ("sequence", 0.19), ("gerund", 0.08), ("polite", 0.07),
-                ("terse", 0.08), ("goal_first", 0.07), ("i_want", 0.07))
+_GOAL_SHAPES = (("imperative", 0.50), ("sequence", 0.19), ("gerund", 0.08), ("polite", 0.06),
+                ("terse", 0.06), ("goal_first", 0.05), ("i_want", 0.06))
 _UNSEEN_TEMPLATE_RATE = 0.3  # in unseen splits, chance a wrapper/goal-first shape is unseen-only
 
 # Clauses for composed multi-step goals; {ref} is the object reference the composer sets.
@@ -437,7 +448,8 @@ _CLAUSES: dict[str, tuple[str, ...]] = {
     "pick": ("{pick} {ref}", "{pick} {ref} {src}"),
     "state": ("{st_verb} {ref}", "{st_verb} {ref} {st_where}", "{st_verb} {ref} {st_where}",
               "{put} {ref} in {st_device} and take {it} out again",
-              "{put} {ref} in {st_device} to {st_verb} {it}"),
+              "{put} {ref} in {st_device} to {st_verb} {it}",
+              "{put} {ref} {st_prep} {st_device}", "{put} {ref} {st_prep} {st_device} for a while"),
     "put": ("{put} {ref} {prep} {the_recep}", "{move} {ref} to {the_recep}",
             "{put} {ref} down {prep} {the_recep}"),
     "mput": ("{put} {ref} {mprep} {a_mrecep}", "{put} {ref} {mprep} {the_mrecep}"),
@@ -456,7 +468,13 @@ _LIGHT = ("under {the_lamp}", "by the light of {the_lamp}", "in the light of {th
           "by {the_lamp}", "in {lamp} light", "under the light", "in the light",
           "underneath {the_lamp}", "under the lit {lamp}")
 _WITH_OBJ = ("with {a_obj} {in_it_m}", "containing {a_obj}", "holding {a_obj}",
-             "with {a_obj}", "that has {a_obj} {in_it_m}")
+             "with {a_obj}", "that has {a_obj} {in_it_m}", "with {the_obj} {in_it_m}",
+             "with {the_obj}")
+# Where a receptacle is, by a landmark fixture: "the drawer to the left of the stove".
+_LANDMARK_RELATIONS = ("next to", "by", "beside", "near", "to the left of", "to the right of",
+                       "left of", "under", "below", "above", "across from", "opposite")
+_LANDMARKS = ("SinkBasin", "StoveBurner", "Fridge", "Microwave", "CoffeeMachine", "Toaster",
+              "Toilet", "BathtubBasin", "CounterTop", "DiningTable", "GarbageCan", "Cabinet")
 
 # Step templates, one table per subgoal action.
 _STEPS: dict[str, tuple[str, ...]] = {
@@ -507,6 +525,7 @@ _SIDES = (" on your left", " on your right", " ahead", " in front of you", " to 
           " to your right")
 _STEP_PREFIX = ("then ", "next, ", "now ", "after that, ")
 
+_HOLDERS = ("TowelHolder", "HandTowelHolder", "ToiletPaperHanger")  # things hang on these
 # Receptacles things go *in*; everything else takes "on".
 _IN_RECEPTACLES = {"Fridge", "Microwave", "Cabinet", "Drawer", "SinkBasin", "GarbageCan",
                    "BathtubBasin", "Bowl", "Mug", "Cup", "Pot", "Pan", "CoffeeMachine"}
@@ -715,8 +734,15 @@ class _Realiser:
             options = shared + unseen if self.unseen else shared
             if self.task.two and cls == self.task.obj:
                 options = tuple(p for p in options if plural(p)) or options
-            self._nouns[cls] = _pick(self.rng, options)
+            self._nouns[cls] = self._distinct(_pick(self.rng, options), options)
         return self._nouns[cls]
+
+    def _distinct(self, phrase: str, options: tuple[str, ...]) -> str:
+        """Mostly trade a phrase two classes share ("lamp") for one naming only ``cls``."""
+        if phrase not in AMBIGUOUS_PHRASES or self.rng.random() >= AMBIGUOUS_AVOID:
+            return phrase
+        distinct = tuple(p for p in options if p not in AMBIGUOUS_PHRASES)
+        return _pick(self.rng, distinct) if distinct else phrase
 
     def detail(self, cls: str) -> tuple[str | None, str | None]:
         """(colour, location class) to refer to ``cls`` by, decided once per description."""
@@ -748,6 +774,17 @@ class _Realiser:
     def the_place(self, cls: str) -> str:
         colour = self.detail(cls)[0] if CATALOG[cls].kind == "fixture" else None
         return "the " + (f"{colour} " if colour else "") + self.noun(cls)
+
+    def landmark(self, cls: str) -> str:
+        """Sometimes " next to the sink": a fixture near ``cls`` that is none of the task's
+        classes (so the parser learns that the first noun is the receptacle)."""
+        if self.rng.random() >= LANDMARK_RATE:
+            return ""
+        t = self.task
+        taken = {t.obj, t.whole, t.parent, t.mrecep, t.toggle, self.source}
+        options = [c for c in _LANDMARKS if c not in taken]
+        relation = _pick(self.rng, _LANDMARK_RELATIONS)
+        return f" {relation} {self.the_place(_pick(self.rng, options))}" if options else ""
 
     def place_phrase(self, cls: str | None, lead: str) -> str:
         """"from the counter" (lead="from") or "on the counter" (lead="at"); "" if unknown."""
@@ -790,13 +827,14 @@ class _Realiser:
             if t.state else "",
             "st_where": lambda s: _pick(rng, ("", "in " + self.the_place(self.device[t.state]))),
             "st_device": lambda s: self.the_place(self.device[t.state]),
+            "st_prep": lambda s: self.prep(self.device[t.state], n=3),
             "it": lambda s: "them" if two else "it",
             "is": lambda s: "are" if two else "is",
             "s": lambda s: "" if two else "s",
             "es": lambda s: "" if two else "es",
             "es_m": lambda s: "es",
             "recep": lambda s: self.noun(t.parent),
-            "the_recep": lambda s: self.the_place(t.parent),
+            "the_recep": lambda s: self.the_place(t.parent) + self.landmark(t.parent),
             "a_recep": lambda s: _indefinite(self.noun(t.parent), mass_article="the"),
             "prep": lambda s: self.prep(t.parent),
             "at": lambda s: _pick(rng, _AT_PREP_OVERRIDES.get(
@@ -873,6 +911,9 @@ class _Realiser:
             options = options + ("{throw} {the_st_obj}", "{toss} {the_st_obj} {prep} {the_recep}")
         elif family in ("place", "state") and self.task.parent in ("Fridge", "Cabinet", "Drawer"):
             options = options + ("{store} {the_st_obj} {prep} {the_recep}",)
+        elif family in ("place", "state") and self.task.parent in _HOLDERS:
+            options = options + ("hang {the_st_obj} {prep} {the_recep}",
+                                 "hang {the_st_obj} up {prep} {the_recep}")
         return _pick(self.rng, options)
 
     def composed(self) -> str:
@@ -1137,6 +1178,7 @@ def _seen_text() -> str:
     for family in _GOAL_TEMPLATES.values():
         parts += [t for shape, ts in family.items() if not shape.startswith("unseen") for t in ts]
     parts += [*_POLITE, *_I_WANT_WRAPPERS, *_GERUND_WRAPPERS, *_LIGHT, *_WITH_OBJ, *_NAV, *_SIDES,
+              *_LANDMARK_RELATIONS,
               *_STEP_PREFIX, *_JOIN2, *_JOIN3]
     parts += [t for ts in (*_STEPS.values(), *_CLAUSES.values()) for t in ts]
     return "\n".join(parts).lower()

@@ -56,6 +56,8 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--train-layers", type=int, default=2)
     p.add_argument("--mask-rate", type=float, default=0.15,
                    help="share of word pieces masked in training (augmentation)")
+    p.add_argument("--mask-words", action="store_true",
+                   help="mask whole words (every piece of a chosen word) instead of pieces")
     p.add_argument("--batch-size", type=int, default=32)
     p.add_argument("--no-progress", action="store_true")
 
@@ -73,7 +75,8 @@ def run_train(args) -> dict:
                                    progress=not args.no_progress, catalog_share=share)
     summary = train_parser(args.out, examples=examples, steps=args.steps, seed=args.seed,
                            progress=not args.no_progress, train_layers=args.train_layers,
-                           batch_size=args.batch_size, mask_rate=args.mask_rate)
+                           batch_size=args.batch_size, mask_rate=args.mask_rate,
+                           mask_words=args.mask_words)
     _print_json(summary)
     return summary
 

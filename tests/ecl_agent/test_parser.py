@@ -248,3 +248,21 @@ def test_term_breakdown_counts_texts_with_each_term_and_without_any():
     assert out["per_term"] == {"saucepan": {"n": 2, "exact_match": 0.5},
                                "refrigerate": {"n": 1, "exact_match": 0.0}}
     assert out["n_without_terms"] == 2 and out["exact_match_without_terms"] == 1.0
+
+
+def test_whole_word_masking_masks_every_piece_of_a_chosen_word():
+    from ecl_agent.language_model import load_encoder
+    tok = load_encoder(CFG.model_name).tokenizer
+    batch = tok(["put the refrigerated mug in the washbasin"] * 8, return_tensors="pt",
+                padding=True)
+    torch.manual_seed(0)
+    ids = P._mask_words(batch, tok, 0.5)
+    assert (ids == tok.mask_token_id).any()
+    for row in range(ids.shape[0]):
+        words = batch.word_ids(row)
+        for w in {w for w in words if w is not None}:
+            cols = [c for c, x in enumerate(words) if x == w]
+            masked = {bool(ids[row, c] == tok.mask_token_id) for c in cols}
+            assert len(masked) == 1  # all pieces of a word, or none
+        specials = [c for c, x in enumerate(words) if x is None]
+        assert all(ids[row, c] == batch["input_ids"][row, c] for c in specials)

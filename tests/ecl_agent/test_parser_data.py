@@ -198,3 +198,15 @@ def test_training_text_names_start_locations_and_attributes(few_scenes):
     words = set(OBJECT_ATTRIBUTES) | set(PLACE_ATTRIBUTES)
     assert sum(any(f" {w} " in f" {t} " for w in words) for t in texts) >= 10
     assert sum(" from the " in t or " from " in t for t in texts) >= 3
+
+
+def test_catalog_examples_spread_over_destinations():
+    """Catalog tasks are drawn destination first, so a holder that takes one class (the
+    toilet paper holder) is as common as the counter."""
+    groups = parser_data._catalog_groups("pick_and_place_simple")
+    keys = [(g[0]["parent_target"], g[0]["mrecep_target"], g[0]["toggle_target"]) for g in groups]
+    assert len(keys) == len(set(keys)) and ("ToiletPaperHanger", None, None) in keys
+    assert all(t["parent_target"] == g[0]["parent_target"] for g in groups for t in g)
+    made = generate_examples("train", 400, seed=2, catalog_share=1.0)
+    parents = Counter(e["task"]["parent_target"] for e in made)
+    assert parents["ToiletPaperHanger"] >= 3

@@ -416,3 +416,35 @@ def test_cabinet_under_the_sink_and_slice_chunks_are_seen_phrases():
     assert "cabinet under the sink" in L.object_phrases("Cabinet", "train")
     assert "chunk of apple" in L.object_phrases("AppleSliced", "train")
     assert "apple piece" not in L.object_phrases("AppleSliced", "train")
+
+
+def test_shared_phrases_are_mostly_traded_for_distinct_ones():
+    """"lamp" / "light" name both lamps; the grammar mostly says which one ("desk lamp")."""
+    task = make_task("look_at_obj_in_light", "Candle", toggle="DeskLamp")
+    goals = _goals(task, n=300)
+    says_which = [word_in("desk lamp", g) or word_in("table lamp", g) for g in goals]
+    distinct = [g for g, w in zip(goals, says_which) if w]
+    bare = [g for g, w in zip(goals, says_which) if not w and re.search(r"\b(lamp|light)\b", g)]
+    assert distinct and bare, "both the distinct and the shared phrase should occur"
+    assert len(distinct) > 2 * len(bare)
+    assert L.AMBIGUOUS_AVOID < 1.0
+
+
+def test_receptacles_are_sometimes_placed_by_a_landmark(no_typos):
+    task = make_task("pick_and_place_simple", "Apple", "DiningTable")
+    goals = _goals(task, n=400)
+    relation = "|".join(re.escape(r) for r in L._LANDMARK_RELATIONS)
+    placed = [g for g in goals if re.search(rf"table ({relation}) the ", g)]
+    assert placed, "no 'table next to the ...' among the goals"
+    assert len(placed) < 0.3 * len(goals)
+    # the landmark is never one of the task's own classes
+    assert not any(re.search(rf"({relation}) the (\w+ )?(apple|table)\b", g)
+                   for g in placed)
+
+
+def test_gaps_the_human_set_showed_are_covered_in_the_seen_pool():
+    assert "toilet paper dispenser" in L.object_phrases("ToiletPaperHanger", "train")
+    assert "drawer under the sink" in L.object_phrases("Drawer", "train")
+    assert "spotless" in L._STATE_ADJ["clean"] and "frozen" in L._STATE_ADJ["cool"]
+    task = make_task("pick_and_place_simple", "ToiletPaper", "ToiletPaperHanger")
+    assert any(g.startswith("hang ") for g in _goals(task, n=300))
