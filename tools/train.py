@@ -17,7 +17,7 @@ from tools.commands import add_command
 
 # Steps of `ecl train all`: small enough for `make demo` (about 30 minutes, all included).
 DEMO_STEPS = {"parser": 300, "depth": 400, "depth_supervised": 300, "proposals": 800,
-              "concepts": 1500}
+              "concepts": 500}
 
 
 def _modules() -> dict:
@@ -95,7 +95,10 @@ def run_all(args) -> dict:
                                        "--steps", str(steps["depth_supervised"])]),
         ("proposals", "proposals", ["--data", str(data), "--out", str(out / "proposals"),
                                     "--steps", str(steps["proposals"])]),
-        ("concepts", "concepts", ["--data", str(data), "--out", str(out / "concepts"),
+        # the best-measured recipe (ecl_agent.concept_propagation); `ecl train concepts`
+        # alone keeps the paper's as its default
+        ("concepts", "concepts", ["--recipe", "propagated", "--data", str(data),
+                                  "--out", str(out / "concepts"),
                                   "--proposals-dir", str(out / "proposals"),
                                   "--steps", str(steps["concepts"])]),
         ("prior", "prior", ["--data", str(data), "--models", str(out), "--trajectories", "30"]),
