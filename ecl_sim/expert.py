@@ -25,7 +25,7 @@ import numpy as np
 from ecl_sim.actions import HORIZON_MAX, HORIZON_MIN, INTERACT_DISTANCE, LOOK_STEP, PLANNING_REACH
 from ecl_sim.camera import CameraPose
 from ecl_sim.catalog import CATALOG
-from ecl_sim.fit import disjoint_count
+from ecl_sim.fit import footprint_at
 from ecl_sim.geometry import point_rect_distance
 from ecl_sim.planner import actions_to, heading, look_actions, search
 from ecl_sim.programs import build_program
@@ -36,6 +36,7 @@ MAX_CANDIDATES = 40
 # When no pose within PLANNING_REACH sees a target (an object deep in a low, open drawer:
 # the camera is 1.5 m up), plan with nearly the whole interaction range instead.
 FALLBACK_REACH = INTERACT_DISTANCE - 0.02
+SPOT_REACH = INTERACT_DISTANCE - 0.05  # camera to a free spot the expert puts into
 
 
 class ExpertFailure(RuntimeError):
@@ -120,13 +121,36 @@ class Expert:
         return self._nearest(ids)
 
     def _fits_destinations(self, obj: str) -> bool:
-        """Does ``obj`` fit in free space of every place the task must put it?"""
+        """Does ``obj`` fit in free space of every place the task must put it? For the
+        first of two_obj's objects: together with some partner still to deliver."""
         t = self.task
         dests = [STATE_CHANGES[t["task_type"]][2]] if t["task_type"] in STATE_CHANGES else []
         dests += [c for c in (t["mrecep_target"] or t["parent_target"],) if c]
         size = self.sim._thing_spec[obj].size
-        return all(any(self.sim.put_spots(r, size=size, exclude=(obj,)) for r in self._live(c))
-                   for c in dests)
+        return all(any(self._has_room(r, obj, size, c == t["parent_target"])
+                       for r in self._live(c)) for c in dests)
+
+    def _has_room(self, recep: str, obj: str, size, parent: bool) -> bool:
+        """Room in ``recep`` for ``obj`` (of ``size``), and, when two_obj's first object
+        goes into the ``parent``, for a partner next to it."""
+        first = (parent and self.task["task_type"] == "pick_two_obj_and_place"
+                 and not self.delivered)
+        if not first:
+            return self.sim.has_room(recep, [size], exclude=(obj,))
+        return any(self.sim.has_room(recep, [size, self.sim._thing_spec[p].size],
+                                     exclude=(obj, p)) for p in self._partners(obj))
+
+    def _partners(self, obj: str) -> list[str]:
+        """The target objects that could be delivered together with ``obj``."""
+        t = self.task
+        if t["object_sliced"]:
+            whole = self.bound.get(t["object_target"])
+            return [i for i in self._live(self._goal_cls())
+                    if i != obj and self.sim.states[i].slice_of == whole]
+        parent = t["parent_target"]
+        return [i for i in self._live(t["object_target"]) if i != obj
+                and not (self.sim.states[i].parent is not None
+                         and self.sim.states[self.sim.states[i].parent].cls == parent)]
 
     def _goal_cls(self) -> str | None:
         t = self.task
@@ -143,12 +167,8 @@ class Expert:
             raise ExpertFailure("missing receptacle", cls)
         held = self.sim.held
         if held is not None and self.sim.states[held].cls in CATALOG[cls].accepts:
-            need = 2 if (self.task["task_type"] == "pick_two_obj_and_place"
-                         and cls == self.task["parent_target"]) else 1
-            size = self.sim._thing_spec[held].size
-            roomy = [i for i in ids
-                     if disjoint_count([(*pos[:2], yaw) for pos, yaw in self.sim.put_spots(i)],
-                                       size) >= need]
+            roomy = [i for i in ids if self._has_room(i, held, self.sim.held_size(),
+                                                      cls == self.task["parent_target"])]
             if not roomy:
                 raise ExpertFailure("no room", f"no {cls} has room for {held}")
             ids = roomy
@@ -378,15 +398,42 @@ def _free_cells(sim) -> np.ndarray:
     return free
 
 
-def _sees_free_spot(sim, target: str):
-    """A pose test for putting: some free spot in ``target`` is in view and within reach."""
-    spots = [pos for pos, _ in sim.put_spots(target)]
+class SpotTest:
+    """A pose test for putting: some free spot in ``target`` is in view and within reach.
 
-    def accept(pose: CameraPose, view) -> bool:
+    ``could_see(pose)`` is the cheap, geometric half (a spot within reach projects into
+    the image); calling the test with the rendered ``view`` also checks that the spot
+    itself shows (nothing hides it). Planning uses the cheap half to spend its
+    renders only on poses that could pass.
+    """
+
+    def __init__(self, sim, target: str):
+        self.sim, self.target = sim, target
+        spots = sim.put_spots(target)
+        size = sim.held_size()
+        self.spots = np.array([pos for pos, _ in spots], dtype=float).reshape(-1, 3)
+        # The boxes of the held object put at each spot: reach is measured to them.
+        boxes = [(footprint_at(*pos[:2], yaw, size), pos[2]) for pos, yaw in spots]
+        self.lo = np.array([(r[0], r[1], z) for r, z in boxes], dtype=float).reshape(-1, 3)
+        self.hi = np.array([(r[2], r[3], z + size[2]) for r, z in boxes],
+                           dtype=float).reshape(-1, 3)
+
+    def _candidates(self, pose: CameraPose) -> np.ndarray:
         cam = pose.position
-        return any(float(np.linalg.norm(np.asarray(s) - cam)) <= INTERACT_DISTANCE - 0.05
-                   and sim._sees_point(target, s, pose, view) for s in spots)
-    return accept
+        gap = np.maximum(np.maximum(self.lo - cam, cam - self.hi), 0.0)
+        spots = self.spots[np.linalg.norm(gap, axis=1) <= SPOT_REACH]
+        return spots[self.sim.in_image(spots, pose)] if len(spots) else spots
+
+    def could_see(self, pose: CameraPose) -> bool:
+        return len(self._candidates(pose)) > 0
+
+    def __call__(self, pose: CameraPose, view) -> bool:
+        return any(self.sim._sees_point(self.target, s, pose, view)
+                   for s in self._candidates(pose))
+
+
+def _sees_free_spot(sim, target: str) -> SpotTest:
+    return SpotTest(sim, target)
 
 
 def _search_from_agent(sim, also_free=None):
@@ -406,6 +453,9 @@ def plan_to(sim, target: str, reach: float = PLANNING_REACH, accept=None) -> lis
 
     Candidate poses (cell, heading, horizon) within reach are ranked by path length
     and checked by rendering the view; None if no reachable pose sees the target.
+    ``accept(pose, view)`` adds a test of the rendered view; when it also offers a
+    cheap ``could_see(pose)`` (:class:`SpotTest`), poses failing that are never
+    rendered and do not count against :data:`MAX_CANDIDATES`.
     """
     grid = sim.grid
     a = sim.agent
@@ -426,18 +476,27 @@ def plan_to(sim, target: str, reach: float = PLANNING_REACH, accept=None) -> lis
         cands.append((cost, (i, j, k), h))
     cands.sort(key=lambda c: (c[0], c[1]))
     idx = sim.instance_ids.index(target)
+    could_see = getattr(accept, "could_see", None)
+    if could_see is not None:  # spend the render budget on poses that could pass
+        cands = [c for c in cands if any(could_see(pose) for pose in _poses(grid, *c[1:]))]
     for _, state, h in cands[:MAX_CANDIDATES]:
-        for dh in (0.0, LOOK_STEP, -LOOK_STEP, 2 * LOOK_STEP, -2 * LOOK_STEP):
-            hh = h + dh
-            if not HORIZON_MIN <= hh <= HORIZON_MAX:
+        for pose in _poses(grid, state, h):
+            if could_see is not None and not could_see(pose):
                 continue
-            x, y = grid.point(state[0], state[1])
-            pose = CameraPose(x, y, 90.0 * state[2], hh)
             view = sim.view_from(pose)
             if int((view[0] == idx).sum()) >= min_pixels(sim) and (accept is None
                                                                    or accept(pose, view)):
-                return actions_to(state, parent) + look_actions(a.horizon, hh)
+                return actions_to(state, parent) + look_actions(a.horizon, pose.horizon)
     return None
+
+
+def _poses(grid, state, h: float) -> list[CameraPose]:
+    """The views tried from a candidate (cell, heading): its horizon, then up to two
+    steps up or down."""
+    x, y = grid.point(state[0], state[1])
+    return [CameraPose(x, y, 90.0 * state[2], h + dh)
+            for dh in (0.0, LOOK_STEP, -LOOK_STEP, 2 * LOOK_STEP, -2 * LOOK_STEP)
+            if HORIZON_MIN <= h + dh <= HORIZON_MAX]
 
 
 def plan_to_pose(sim, pose: tuple) -> list[str] | None:

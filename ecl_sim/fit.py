@@ -15,7 +15,7 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from ecl_sim.geometry import Rect, rects_overlap
+from ecl_sim.geometry import Rect, point_rect_distance, rects_overlap
 from ecl_sim.states import Region
 
 GRID = 7
@@ -73,14 +73,57 @@ def free_spots(r: Region, size, obstacles: Iterable[tuple[Rect, float, float]],
     return out
 
 
-def disjoint_count(spots, size) -> int:
-    """How many of the (ordered) free spots can be used at once, counting to 2."""
-    if not spots:
-        return 0
-    reach = max(size[0], size[1]) + 0.01
-    x0, y0 = spots[0][0], spots[0][1]
-    return 2 if any(abs(x - x0) >= reach or abs(y - y0) >= reach
-                    for x, y, *_ in spots[1:]) else 1
+def footprint_at(x: float, y: float, yaw: float, size) -> Rect:
+    """The footprint of a ``size`` object at (x, y) turned by ``yaw`` (a multiple of 90),
+    grown by the search's :data:`GAP`."""
+    c, s = abs(math.cos(math.radians(yaw))), abs(math.sin(math.radians(yaw)))
+    hx = (c * size[0] + s * size[1]) / 2 + GAP
+    hy = (s * size[0] + c * size[1]) / 2 + GAP
+    return x - hx, y - hy, x + hx, y + hy
+
+
+def spot_distance(point, pos, yaw: float, size) -> float:
+    """From ``point`` to the nearest point of a ``size`` object standing at ``pos``."""
+    x0, y0, x1, y1 = footprint_at(pos[0], pos[1], yaw, size)
+    return point_rect_distance(*point, (x0, y0, pos[2]), (x1, y1, pos[2] + float(size[2])))
+
+
+def spot_box(r: Region, size, spot) -> tuple[Rect, float, float]:
+    """The obstacle an object of ``size`` put at ``spot`` in ``r`` becomes: its footprint
+    and height range."""
+    return footprint_at(*spot, size), r.center[2], r.center[2] + float(size[2])
+
+
+def room_for(regions: list[Region], sizes, obstacles=(), grid: int = GRID,
+             overhang: bool = False) -> bool:
+    """Can objects of ``sizes`` (one or two ``[w, d, h]``) be put in ``regions`` together?
+
+    One object needs a free spot. Two need a free spot for the first from which the
+    second, with the first standing there as one more obstacle, still has one: the
+    same test :func:`free_spots` makes, so the sampler and the simulator agree on it.
+    """
+    obstacles = list(obstacles)
+    spots = [[(r, sp) for r in regions for sp in free_spots(r, size, obstacles, grid, overhang)]
+             for size in sizes]
+    if not all(spots):
+        return False
+    if len(sizes) == 1:
+        return True
+    second = [spot_box(r, sizes[1], sp) for r, sp in spots[1]]
+    rects = np.array([b[0] for b in second])
+    z0 = np.array([b[1] for b in second])
+    z1 = np.array([b[2] for b in second])
+    for r, sp in spots[0]:
+        (a0, b0, a1, b1), lo, hi = spot_box(r, sizes[0], sp)
+        # free_spots' rule: an obstacle blocks a spot when its height range meets the
+        # spot's and the footprints overlap.
+        meets = (lo < z1 - 0.005) & (hi > z0 + 0.005)
+        tol = 1e-6  # as geometry.rects_overlap
+        overlaps = ((rects[:, 0] < a1 - tol) & (a0 < rects[:, 2] - tol)
+                    & (rects[:, 1] < b1 - tol) & (b0 < rects[:, 3] - tol))
+        if not (meets & overlaps).all():
+            return True
+    return False
 
 
 def spec_obstacles(spec, exclude: set[str]) -> list[tuple[Rect, float, float]]:
@@ -94,15 +137,14 @@ def spec_obstacles(spec, exclude: set[str]) -> list[tuple[Rect, float, float]]:
     return out
 
 
-def fits_in_spec(spec, size, holder_id: str, count: int = 1) -> bool:
-    """Could ``count`` (1 or 2) objects of ``size`` be put in ``holder_id`` as specified?"""
+def fits_in_spec(spec, sizes, holder_id: str) -> bool:
+    """Could objects of ``sizes`` (one or two) be put in ``holder_id`` together, as the
+    spec places everything else?"""
     from ecl_sim import meshes
     from ecl_sim.states import world_regions
     holder = spec.get(holder_id)
     local = meshes.receptacle_regions(holder.cls, holder.size, holder.style)
     regions = world_regions(holder, (holder.pose.x, holder.pose.y, holder.pose.z),
                             holder.pose.yaw, 0.0, local)
-    obstacles = spec_obstacles(spec, {holder_id})
-    spots = [sp for r in regions
-             for sp in free_spots(r, size, obstacles, grid=5, overhang=holder.cls in OVERHANG)]
-    return disjoint_count(spots, size) >= count
+    return room_for(regions, sizes, spec_obstacles(spec, {holder_id}), grid=5,
+                    overhang=holder.cls in OVERHANG)

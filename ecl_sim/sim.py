@@ -26,7 +26,7 @@ from ecl_sim.actions import (HORIZON_MAX, HORIZON_MIN, INTERACT_DISTANCE, LOOK_S
 from ecl_sim.builder import Builder, World, object_mass, settle_world
 from ecl_sim.camera import HAND_OFFSET, CameraPose, Renderer, camera_to_world, intrinsics
 from ecl_sim.catalog import CATALOG, KNIVES
-from ecl_sim.fit import OVERHANG, free_spots
+from ecl_sim.fit import OVERHANG, footprint_at, free_spots, room_for, spot_distance
 from ecl_sim.geometry import point_rect_distance
 from ecl_sim.navgrid import AGENT_HEIGHT, AGENT_RADIUS, NavGrid, navgrid_of
 from ecl_sim.spec import ObjectSpec, Pose, SceneSpec
@@ -382,15 +382,32 @@ class Simulator:
                 out.append(((lo[0], lo[1], hi[0], hi[1]), lo[2], hi[2]))
         return out
 
+    def held_size(self) -> list[float]:
+        """The held object's box; a movable receptacle with contents: its loaded height."""
+        size = list(self._thing_spec[self.held].size)
+        if len(self._held_offset) > 1:
+            lo, hi = self._held_bounds()
+            size[2] = float(hi[2] - lo[2])
+        return size
+
+    def has_room(self, target: str, sizes, exclude=()) -> bool:
+        """Could objects of ``sizes`` (one or two) be put in ``target`` together now
+        (ignoring the things in ``exclude`` and what the agent holds)?"""
+        riders = {t for t, _, _ in self._held_offset}
+        obstacles = self._obstacles(riders | {target} | set(exclude))
+        return room_for(self._regions_of(target), sizes, obstacles,
+                        overhang=self.states[target].cls in OVERHANG)
+
     def put_spots(self, target: str, size=None, exclude=()) -> list:
         """Free spots in ``target`` for the held object (and what rides on it), or for an
-        object of ``size`` (ignoring the things in ``exclude``)."""
+        object of ``size`` (ignoring the things in ``exclude``): (pos, yaw), best first."""
+        return [(pos, yaw) for _, pos, yaw, _ in self._ranked_spots(target, size, exclude)]
+
+    def _ranked_spots(self, target: str, size=None, exclude=()) -> list:
+        """(awkward, pos, yaw, region) of the free spots, best first (see
+        :meth:`put_spots`)."""
         riders = {t for t, _, _ in self._held_offset}
-        if size is None:
-            size = list(self._thing_spec[self.held].size)
-            if len(riders) > 1:  # a movable receptacle with contents: its loaded height
-                lo, hi = self._held_bounds()
-                size[2] = float(hi[2] - lo[2])
+        size = self.held_size() if size is None else size
         obstacles = self._obstacles(riders | {target} | set(exclude))
         cam = self.agent.camera().position
         spots = []
@@ -401,16 +418,47 @@ class Simulator:
                 # Prefer spots the agent sees and could reach again from where it stands:
                 # the spot, or at least the top of the object put there, is in view (in a
                 # deep basin the near side hides behind the rim).
+                # Reach is measured as interactions measure it: to the nearest point of
+                # the object's box (the top of one standing at a bin's bottom).
                 top = (x, y, pos[2] + 0.8 * float(size[2]))
                 awkward = (not (self._sees_point(target, pos) or self._unoccluded(top))
-                           or float(np.linalg.norm(np.array(pos) - cam)) > INTERACT_DISTANCE)
+                           or spot_distance(cam, pos, yaw, size) > INTERACT_DISTANCE)
                 # Awkward spots: the region's middle first (the most likely to come into
                 # view from elsewhere; the near side of a deep basin hides behind its rim).
                 rank = (math.hypot(x - r.center[0], y - r.center[1]) if awkward
                         else math.hypot(x - cam[0], y - cam[1]))
-                spots.append((awkward, rank, pos, yaw))
+                spots.append((awkward, rank, pos, yaw, r))
         spots.sort(key=lambda c: (c[0], c[1], c[3]))
-        return [(pos, yaw) for _, _, pos, yaw in spots]
+        return [(awkward, pos, yaw, r) for awkward, _, pos, yaw, r in spots]
+
+    def _put_candidates(self, target: str, limit: int = 12) -> list:
+        """The spots PutObject tries: :meth:`put_spots`' order, except that among equally
+        good spots (both seen and in reach, or both not) those that leave room for one
+        more thing like the held one (the smallest other of its class) come first.
+        Nobody puts the first of two mugs in the middle of a small basin."""
+        ranked = self._ranked_spots(target)
+        size, like = self.held_size(), self._like_held()
+        regions = self._regions_of(target)
+        obstacles = self._obstacles({t for t, _, _ in self._held_offset} | {target})
+        overhang = self.states[target].cls in OVERHANG
+        out = []
+        for group in ([s for s in ranked if not s[0]], [s for s in ranked if s[0]]):
+            roomy, tight = [], []
+            for _, pos, yaw, _ in group:
+                if len(out) + len(roomy) >= limit:
+                    break
+                taken = (footprint_at(pos[0], pos[1], yaw, size), pos[2], pos[2] + size[2])
+                fits = room_for(regions, [like], [*obstacles, taken], overhang=overhang)
+                (roomy if fits else tight).append((pos, yaw))
+            out += roomy + tight
+        return out[:limit]
+
+    def _like_held(self) -> list[float]:
+        """The size of the smallest other thing of the held one's class (its own if none)."""
+        cls = self.states[self.held].cls
+        others = [list(self._thing_spec[i].size) for i, s in self.states.items()
+                  if s.cls == cls and i != self.held and not s.sliced]
+        return min(others, key=lambda z: (z[0] * z[1], z), default=self.held_size())
 
     def _sees_point(self, thing_id: str, point, pose: CameraPose | None = None,
                     view: tuple | None = None) -> bool:
@@ -448,6 +496,17 @@ class Simulator:
             return None
         return u, v, float(pc[2])
 
+    def in_image(self, points, pose: CameraPose) -> np.ndarray:
+        """Which world points project into the image from ``pose`` (bool per point; the
+        vectorised test of :meth:`_project`)."""
+        T = camera_to_world(pose)
+        pc = (np.asarray(points, dtype=float).reshape(-1, 3) - T[:3, 3]) @ T[:3, :3]
+        K = intrinsics(self.width, self.height)
+        z = np.where(pc[:, 2] > 0.05, pc[:, 2], np.inf)
+        u = np.trunc(K[0, 0] * pc[:, 0] / z + K[0, 2])
+        v = np.trunc(K[1, 1] * pc[:, 1] / z + K[1, 2])
+        return (pc[:, 2] > 0.05) & (u >= 0) & (u < self.width) & (v >= 0) & (v < self.height)
+
     def view_from(self, pose: CameraPose) -> tuple[np.ndarray, np.ndarray]:
         """(instance ids, depth) seen from ``pose``: a privileged what-if render."""
         _, depth, seg = self.renderer.render(pose, self.width, self.height)
@@ -457,9 +516,6 @@ class Simulator:
         c = self.world.client
         boxes = [p.getAABB(self.world.body(t), -1, physicsClientId=c) for t, _, _ in self._held_offset]
         return np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
-
-    def _put_candidates(self, target: str, limit: int = 12):
-        return self.put_spots(target)[:limit]
 
     def _try_put(self, target: str, pose) -> bool:
         (x, y, z), yaw = pose

@@ -480,40 +480,53 @@ def _with_slack(size) -> list[float]:
     return [float(size[0]) + FIT_SLACK, float(size[1]) + FIT_SLACK, float(size[2])]
 
 
-def _holder_fits(spec: SceneSpec, size, holder_id: str, count: int) -> bool:
+def _holder_fits(spec: SceneSpec, sizes, holder_id: str) -> bool:
     from ecl_sim.fit import fits_in_spec
     occupied = any(o.receptacle == holder_id for o in spec.objects)
-    return fits_in_spec(spec, _with_slack(size) if occupied else list(size), holder_id, count)
+    return fits_in_spec(spec, [_with_slack(s) if occupied else list(s) for s in sizes], holder_id)
 
 
-def _class_fits(facts: dict, sizes: list, recep_cls: str, count: int = 1) -> bool:
-    """``count`` objects of some size fit in free space of one ``recep_cls`` instance
-    (with :data:`FIT_SLACK` where it already holds something; cached per call)."""
+def _class_fits(facts: dict, sizes: list, recep_cls: str) -> bool:
+    """Objects of ``sizes`` (one, or two put there together) fit in free space of one
+    ``recep_cls`` instance (with :data:`FIT_SLACK` where it already holds something;
+    cached per call)."""
     spec = facts["spec"]
-    key = (tuple(map(tuple, sizes)), recep_cls, count)
+    key = (tuple(map(tuple, sizes)), recep_cls)
     if key not in facts["fit_cache"]:
         holders = [t.id for t in spec.things() if t.cls == recep_cls]
-        facts["fit_cache"][key] = any(_holder_fits(spec, size, h, count)
-                                      for size in sizes for h in holders)
+        facts["fit_cache"][key] = any(_holder_fits(spec, sizes, h) for h in holders)
     return facts["fit_cache"][key]
 
 
-def _physically_fits(task: dict, facts: dict) -> bool:
-    """Each put the task needs has room: object in parent (or in the appliance), and for
-    movable_recep the object in the mrecep and the mrecep in the parent."""
+def _two_obj_sizes(task: dict, facts: dict) -> list[list[list[float]]]:
+    """The pairs of sizes a two_obj task may put in its parent together: two slices of
+    one object, or two of the instances not already in a parent_target instance."""
     spec = facts["spec"]
-    sizes = _sizes(spec, task["object_target"], task["object_sliced"])
+    if task["object_sliced"]:
+        return [[s, s] for s in _sizes(spec, task["object_target"], True)]
+    objects = facts["state"]["objects"]
+    free = [o for o in spec.objects if o.cls == task["object_target"]
+            and not _parent_is(objects, o.id, task["parent_target"])]
+    return [[list(a.size), list(b.size)] for k, a in enumerate(free) for b in free[k + 1:]]
+
+
+def _physically_fits(task: dict, facts: dict) -> bool:
+    """Each put the task needs has room for one and the same object: in the appliance
+    (clean / heat / cool), in the mrecep or else the parent; for movable_recep some
+    mrecep also fits in the parent. two_obj: some two target objects (two slices, if
+    sliced) fit in one parent instance *together* (:func:`ecl_sim.fit.room_for`)."""
+    spec = facts["spec"]
+    parent, mrecep = task["parent_target"], task["mrecep_target"]
+    if task["task_type"] == "pick_two_obj_and_place":
+        return any(_class_fits(facts, pair, parent) for pair in _two_obj_sizes(task, facts))
     change = STATE_CHANGES.get(task["task_type"])
-    if change and not _class_fits(facts, sizes, change[2]):
+    dests = [c for c in (change and change[2], mrecep or parent) if c]
+
+    def fits_all(size) -> bool:
+        return all(_class_fits(facts, [size], d) for d in dests)
+    if not any(fits_all(s) for s in _sizes(spec, task["object_target"], task["object_sliced"])):
         return False
-    mrecep = task["mrecep_target"]
-    if mrecep:
-        if not _class_fits(facts, sizes, mrecep):
-            return False
-        sizes = _sizes(spec, mrecep, False)
-    parent = task["parent_target"]
-    count = 2 if task["task_type"] == "pick_two_obj_and_place" else 1
-    return parent is None or _class_fits(facts, sizes, parent, count)
+    return not mrecep or any(_class_fits(facts, [m], parent) for m in _sizes(spec, mrecep, False))
 
 
 def _candidates(task_type: str, facts: dict):
@@ -545,6 +558,9 @@ def _scene_allows(task: dict, facts: dict) -> bool:
     fixtures = facts["fixtures"]
     if task["object_sliced"]:
         if not any(k in facts["objects"] for k in KNIVES) or KNIFE_PUTDOWN not in fixtures:
+            return False
+        # slicing a tomato that sits in the goal fridge would put slices there at once
+        if task["task_type"] in _FREE_NEEDED and _free_instances(task, facts) < 1:
             return False
     elif _free_instances(task, facts) < _FREE_NEEDED.get(task["task_type"], 0):
         return False
@@ -594,12 +610,12 @@ def feasible_tasks(spec: SceneSpec, task_type: str | None = None) -> list[dict]:
       the knife down) exist; one sliceable instance suffices, even for two_obj,
       because slicing makes several slices;
     * unsliced simple / two_obj: at least 1 / 2 target instances that do not already
-      sit in a parent_target instance;
+      sit in a parent_target instance; sliced: at least 1;
     * the goal is not already met in :func:`initial_state` (``success`` is false);
     * every put has room (:mod:`ecl_sim.fit`): some instance of the object (or of its
-      slice) fits in free space of some parent instance — and of the appliance for
-      clean / heat / cool; for movable_recep the object fits in the mrecep and the
-      mrecep in the parent.
+      slice) fits in free space of some parent instance and of the appliance for
+      clean / heat / cool; for movable_recep it fits in the mrecep and some mrecep in
+      the parent; for two_obj some two target objects fit in one parent *together*.
     """
     facts = _scene_facts(spec)
     out = []

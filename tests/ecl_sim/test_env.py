@@ -313,3 +313,17 @@ def test_remaining_failure_reasons_change_nothing(make_env):
     machine = drv.first("CoffeeMachine")
     info = drv.act("PutObject", machine)
     assert info["error"] == "CoffeeMachine does not accept Knife" and env.sim.held == knife
+
+
+def test_in_image_agrees_with_projecting_each_point(make_env):
+    """The planner's cheap view test (``in_image``) is the vectorised ``_project``."""
+    from ecl_sim.camera import CameraPose
+    env, _ = make_env(find_scene())
+    sim = env.sim
+    rng = np.random.default_rng(0)
+    points = rng.uniform([0, 0, 0], [6, 6, 2.5], size=(500, 3))
+    for _ in range(8):
+        pose = CameraPose(*rng.uniform(0, 6, 2), 90.0 * int(rng.integers(4)),
+                          float(rng.choice([-30, 0, 30, 60])))
+        expected = [sim._project(q, pose) is not None for q in points]
+        assert sim.in_image(points, pose).tolist() == expected

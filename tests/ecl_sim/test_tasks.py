@@ -4,8 +4,10 @@ import numpy as np
 import pytest
 
 from ecl_sim import meshes
+from ecl_sim.fit import room_for
 
 from ecl_sim.spec import AgentStart, FixtureSpec, ObjectSpec, Pose, SceneSpec
+from ecl_sim.states import Region
 from ecl_sim.tasks import (TASK_TYPES, TaskError, feasible_tasks, goal_class, goal_conditions,
                            initial_state, knife_class, sample_task, strict_success, success,
                            task_id, validate_task)
@@ -305,7 +307,8 @@ def test_feasible_tasks_are_valid_present_and_unmet(kitchen, kitchen_tasks):
     (task("pick_and_place_simple", "Apple", "CounterTop"), False),  # already there
     (task("pick_and_place_simple", "Tomato", "Fridge"), False),  # no tomato
     (task("pick_and_place_simple", "Apple", "Shelf"), False),  # no shelf
-    (task("pick_and_place_simple", "Apple", "CounterTop", sliced=True), True),
+    (task("pick_and_place_simple", "Apple", "CounterTop", sliced=True), False),  # slices land there
+    (task("pick_and_place_simple", "Apple", "Fridge", sliced=True), True),
     (task("pick_two_obj_and_place", "Mug", "CounterTop"), False),  # one mug only
     (task("pick_two_obj_and_place", "Apple", "DiningTable", sliced=True), True),  # slices
     (task("look_at_obj_in_light", "Mug", toggle="DeskLamp"), True),
@@ -373,6 +376,18 @@ def test_two_obj_needs_two_unplaced_instances():
     assert task("pick_and_place_simple", "Apple", "Fridge") not in simple  # already met
 
 
+def test_sliced_needs_an_instance_not_already_in_the_parent():
+    """Slicing the only tomato where it sits, in the goal fridge, would put its slices
+    there at once: no sliced task into that fridge."""
+    spec = make_spec(KITCHEN_FIXTURES, [("t1", "Tomato", "fr"), ("kn", "Knife", "ct")])
+    tasks = feasible_tasks(spec)
+    sliced_into = {(t["task_type"], t["parent_target"]) for t in tasks
+                   if t["object_sliced"] and t["object_target"] == "Tomato"}
+    assert ("pick_two_obj_and_place", "Fridge") not in sliced_into
+    assert ("pick_and_place_simple", "Fridge") not in sliced_into
+    assert ("pick_and_place_simple", "DiningTable") in sliced_into
+
+
 def test_holders_take_only_what_fits():
     spec = make_spec([("tb", "BathtubBasin"), ("th", "TowelHolder"), ("fl", "FloorLamp")],
                      [("tw", "Towel", None), ("sb", "SoapBar", "tb")], room_type="bathroom")
@@ -427,3 +442,45 @@ def test_initial_state(kitchen):
     assert s["objects"]["a1"] == thing("Apple", "ct")
     assert s["objects"]["fr"] == thing("Fridge", open=False)
     assert s["objects"]["mw"] == thing("Microwave", open=False, on=False)
+
+
+# --- room for two objects at once ----------------------------------------------------------
+
+def _shelf(z: float = 0.0) -> Region:
+    return Region(holder="r", center=(0.0, 0.0, z), yaw=0.0, half=(0.2, 0.1), height=0.5)
+
+
+def test_room_for_two_means_both_at_once():
+    small, big = [0.15, 0.15, 0.1], [0.25, 0.15, 0.1]
+    assert room_for([_shelf()], [small, small])  # side by side
+    assert room_for([_shelf()], [big]) and room_for([_shelf()], [small])
+    assert not room_for([_shelf()], [big, small])  # each fits, not both
+    assert room_for([_shelf(0.0), _shelf(0.6)], [big, small])  # one on each shelf
+    lid = ((-0.2, -0.1, 0.2, 0.1), 0.65, 0.7)  # something fills the upper shelf
+    assert not room_for([_shelf(0.0), _shelf(0.6)], [big, small], [lid])
+
+
+def test_two_obj_needs_room_for_both_objects_together():
+    """Each candle fits in the bin and two small ones would, but the two the scene has do
+    not fit side by side: the sampler used to ask only whether *some* size fits twice."""
+    spec = make_spec([("gc", "GarbageCan")], [("c1", "Candle", None), ("c2", "Candle", None)],
+                     room_type="bathroom")
+    spec.get("c1").size, spec.get("c2").size = [0.05, 0.05, 0.08], [0.12, 0.12, 0.1]
+    two = task("pick_two_obj_and_place", "Candle", "GarbageCan")
+    assert task("pick_and_place_simple", "Candle", "GarbageCan") in feasible_tasks(spec)
+    assert two not in feasible_tasks(spec, "pick_two_obj_and_place")
+    spec.get("c2").size = [0.06, 0.06, 0.1]
+    assert two in feasible_tasks(spec, "pick_two_obj_and_place")
+
+
+def test_one_and_the_same_object_must_fit_every_put():
+    """A tall mug fits in the microwave but not under the coffee machine, a wide one the
+    other way round: no mug can be heated and then put there. The sampler used to check
+    each put with whichever instance fitted it."""
+    spec = make_spec([("mw", "Microwave"), ("cm", "CoffeeMachine")],
+                     [("tall", "Mug", None), ("wide", "Mug", None)])
+    heat = task("pick_heat_then_place_in_recep", "Mug", "CoffeeMachine")
+    spec.get("tall").size, spec.get("wide").size = [0.1, 0.1, 0.23], [0.4, 0.4, 0.1]
+    assert heat not in feasible_tasks(spec, "pick_heat_then_place_in_recep")
+    spec.get("wide").size = [0.1, 0.1, 0.1]
+    assert heat in feasible_tasks(spec, "pick_heat_then_place_in_recep")
