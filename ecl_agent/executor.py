@@ -64,6 +64,8 @@ MAX_LOOK_INSIDE = 10  # doors and drawers opened per episode to search inside
 SAME_SPOT = 0.5  # metres: an opened part is looked for this close to where it was opened
 MAX_MISSES = 2  # failed approaches after which a mapped instance is given up
 MIN_INSTANCE_PROB = 0.45
+MIN_ACT_PROB = 0.5  # a proposal is acted on only when at least this likely the target
+MAX_FAILED_OPENS = 2  # per receptacle stretch looked into: then the next one
 TALL = 1.3  # metres: receptacles whose top is higher are looked into from farther away
 
 
@@ -349,7 +351,7 @@ class Executor:
                 inside: tuple | None = None) -> list[tuple[int, float, float]]:
         """Candidates for ``cls`` in the current frame, within reach; with ``inside`` (a
         bbox), those whose points lie in it come first."""
-        cands = self.world.percept.candidates(cls, max_distance=REACH)
+        cands = self.world.percept.candidates(cls, max_distance=REACH, min_prob=MIN_ACT_PROB)
         if inside is not None:
             def within(c):
                 xyz = self._point(c[0])
@@ -508,6 +510,7 @@ class Executor:
         one mapped instance), closing each that does not hold ``cls``; the one that does
         stays open until the pickup. Returns found."""
         stand = self.world.pose[:2]  # where the approach brought it: in front
+        failed = 0
         for _ in range(MAX_PARTS):
             if len(self.opened) >= MAX_LOOK_INSIDE:
                 return False
@@ -526,6 +529,9 @@ class Executor:
             self.opened.append(xyz)
             yield _act("OpenObject", self.world.percept.masks[k], recep)
             if not self.world.last_success:
+                failed += 1  # each failed action counts toward the episode's limit
+                if failed >= MAX_FAILED_OPENS:
+                    return False
                 continue
             found = yield from self.seek_in_view(cls, avoid_placed, around=inst)
             if found:

@@ -77,16 +77,19 @@ class Percept:
         return float(np.percentile(r, 10)) if r.size else float("inf")
 
     def candidates(self, cls: str, max_distance: float = float("inf"),
-                   min_ratio: float = 0.6) -> list[tuple[int, float, float]]:
+                   min_ratio: float = 0.6, min_prob: float = 0.0
+                   ) -> list[tuple[int, float, float]]:
         """Proposals grounded as ``cls``: ``(index, probability, distance m)``, most likely
         first. A proposal qualifies when ``cls`` holds at least ``min_ratio`` of its
-        best class's probability and its median depth is within ``max_distance``."""
+        best class's probability and at least ``min_prob``, and its near side is within
+        ``max_distance``."""
         if not len(self.masks):
             return []
         c = CLASS_INDEX[cls]
         best = self.probs.max(axis=1)
         out = []
-        for k in np.flatnonzero(self.probs[:, c] >= min_ratio * best):
+        p = self.probs[:, c]
+        for k in np.flatnonzero((p >= min_ratio * best) & (p >= min_prob)):
             dist = self.distance(int(k))
             if dist <= max_distance:
                 out.append((int(k), float(self.probs[k, c]), dist))

@@ -68,6 +68,7 @@ def test_percept_candidates_rank_by_probability_and_reach():
     assert [c[0] for c in p.candidates("Apple")] == [1, 0]
     assert [c[0] for c in p.candidates("Apple", max_distance=1.4)] == [0]
     assert p.candidates("Tomato") == []  # never the best class
+    assert [c[0] for c in p.candidates("Apple", min_prob=0.8)] == [1]  # 0.7 is too unsure
     assert (p.segments()[:4] == 0).all() and (p.segments()[4:] == 1).all()
     p.hide(p.ranges() < 1.0)
     assert len(p.masks) == 1 and (p.depth_for_map()[:4] == 0).all()
