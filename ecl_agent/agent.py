@@ -55,7 +55,8 @@ class ECLAgent:
         self._events: list[dict] = []
         self._steps = 0
         self._last_action = None
-        self._acted_at = None  # world point of the last interaction's mask
+        self._acted_at = None  # world point of the last state-changing interaction's mask
+        self._plan = None  # (map version and position, goal mask, plan) of the last plan
         self.holding = False
         self.silhouettes: dict[int, np.ndarray] = {}  # held object's pixels by camera tilt
         parsed = self.parser.parse(start.instruction)
@@ -70,7 +71,7 @@ class ECLAgent:
         self.last_success = bool(observation["last_action_success"])
         if self.last_success and self._last_action in ("PickupObject", "PutObject"):
             self.holding = self._last_action == "PickupObject"
-        if self.last_success and self._last_action in CHANGES_WHAT and self._acted_at is not None:
+        if self.last_success and self._acted_at is not None:
             self.map.forget(self._acted_at)  # e.g. a tomato is slices now: map them anew
         self.tracker.update(observation["odometry"])
         self.percept = self.perception.perceive(observation)
@@ -86,7 +87,8 @@ class ECLAgent:
         except StopIteration:
             action = {"action": "Stop"}
         self._last_action = action["action"]
-        self._acted_at = self.mask_point(action["mask"]) if "mask" in action else None
+        changes = "mask" in action and action["action"] in CHANGES_WHAT
+        self._acted_at = self.mask_point(action["mask"]) if changes else None
         self._steps += 1
         return action
 
@@ -116,9 +118,17 @@ class ECLAgent:
 
     def plan_step(self, goal_mask: np.ndarray) -> str | None:
         """The next lattice move toward ``goal_mask`` by fast marching on the current map
-        (re-planned every step); None once arrived; raises Unreachable."""
-        plan = navigation.plan(self.map.obstacle(), self.map.explored(), self.pose[:2],
-                               goal_mask, self.map.grid)
+        (re-planned every step); None once arrived; raises Unreachable. Asked twice for
+        the same goal on the same map and pose (the executor checks a goal is reachable
+        before walking to it), the plan is computed once."""
+        key = (self.map.version, tuple(self.pose[:2]))
+        if self._plan is not None and self._plan[0] == key and \
+                np.array_equal(self._plan[1], goal_mask):
+            plan = self._plan[2]
+        else:
+            plan = navigation.plan(self.map.obstacle(), self.map.explored(), self.pose[:2],
+                                   goal_mask, self.map.grid)
+            self._plan = (key, goal_mask.copy(), plan)
         if plan is None:
             raise Unreachable("no path to the goal cells")
         return navigation.next_action(self.pose, plan)

@@ -116,6 +116,11 @@ def _in_box(xyz, box, margin: float) -> bool:
             and box[1] - margin <= xyz[1] <= box[4] + margin)
 
 
+def bbox_centre(box) -> tuple[float, float]:
+    """The (x, y) middle of an (xmin, ymin, zmin, xmax, ymax, zmax) box."""
+    return (box[0] + box[3]) / 2, (box[1] + box[4]) / 2
+
+
 def _act(name: str, mask=None, intent: str | None = None) -> dict:
     a = {"action": name}
     if mask is not None:
@@ -230,7 +235,7 @@ def clearance(bbox, side, grid, free: np.ndarray, limit: float = CLEARANCE) -> f
     a microwave stands on)."""
     axis = 0 if side[0] else 1
     sign = side[axis]
-    mid = [(bbox[0] + bbox[3]) / 2, (bbox[1] + bbox[4]) / 2]
+    mid = list(bbox_centre(bbox))
     edge = bbox[3 + axis] if sign > 0 else bbox[axis]
     res = grid.resolution
     n = 0
@@ -687,7 +692,7 @@ class Executor:
         """Look for ``cls`` ``inside`` the ``container`` it was put in from a second
         vantage point on the container's ring (a basin's rim or a fridge door may hide it
         from the first); returns whether it is visible in there."""
-        centre = ((inside[0] + inside[3]) / 2, (inside[1] + inside[4]) / 2)
+        centre = bbox_centre(inside)
         insts = self.world.map.instances(container, min_prob=MIN_INSTANCE_PROB)
         if not insts:
             return False
@@ -735,7 +740,7 @@ class Executor:
         yield from self.interact("PutObject", recep)
         box = self._put_spot(recep)  # the receptacle instance the put aimed at
         if box is not None:
-            self.receptacle_xy[recep] = ((box[0] + box[3]) / 2, (box[1] + box[4]) / 2)
+            self.receptacle_xy[recep] = bbox_centre(box)
             self.placed_on.append((sg["target"], box))
 
     def _sg_OpenObject(self, sg) -> Iterator[dict]:
@@ -789,7 +794,7 @@ class Executor:
         yield from self.interact("PutObject", "SinkBasin")
         basin = self._put_spot("SinkBasin")
         if basin is not None:  # the faucet of this basin: the nearest one
-            self.receptacle_xy["Faucet"] = ((basin[0] + basin[3]) / 2, (basin[1] + basin[4]) / 2)
+            self.receptacle_xy["Faucet"] = bbox_centre(basin)
         found = yield from self.goto("Faucet")
         if not found:
             raise SubgoalFailed("target_not_found", "Faucet")

@@ -166,6 +166,11 @@ class SemanticMap:
 
     # --- storage ---------------------------------------------------------------------------
     @property
+    def version(self) -> int:
+        """Grows with every change to the map (an update, a blocked cell)."""
+        return self._version
+
+    @property
     def K(self) -> int:
         return self.num_classes + 1
 
