@@ -31,6 +31,9 @@ Skills, all deterministic given the world:
   forgets what it knew there, so they map as slices); a receptacle an object was put
   in is excluded only for that object's class.
 * "the lamp" read as one kind of lamp when the room has only the other: the other.
+* a pickup that fails on a proposal in reach rejects that spot for that class (the
+  learned perception's false detections: a table read as a knife); the spot's proposals
+  and the map instances over it are passed over, and the search goes on elsewhere.
 
 A subgoal that cannot be completed ends the episode with ``Stop`` after logging an
 event the harness's error analysis reads (``target_not_found``, ``interaction_failed``,
@@ -60,6 +63,7 @@ MAX_PARTS = 4  # doors or drawers opened per receptacle stretch
 PUT_SPOT = 0.25  # metres: an object put down is looked for this close to where it went
 MAX_NAV_STEPS = 120  # per navigation leg
 MAX_SEARCH_LEGS = 12  # exploration legs per GotoLocation before giving up
+MAX_APPROACHES = 12  # walks up to mapped instances per GotoLocation (false ones are given up)
 MAX_LOOK_INSIDE = 10  # doors and drawers opened per episode to search inside
 SAME_SPOT = 0.5  # metres: an opened part is looked for this close to where it was opened
 MAX_MISSES = 2  # failed approaches after which a mapped instance is given up
@@ -67,6 +71,8 @@ MIN_INSTANCE_PROB = 0.45
 MIN_ACT_PROB = 0.5  # a proposal is acted on only when at least this likely the target
 MAX_FAILED_OPENS = 2  # per receptacle stretch looked into: then the next one
 TALL = 1.3  # metres: receptacles whose top is higher are looked into from farther away
+REJECT_RADIUS = 0.2  # metres: proposals this close to a failed pickup's spot are passed over
+REJECTING = ("PickupObject",)  # a failure of these in reach says "not that class"
 
 
 # Classes one common word names ("lamp", "light"): when the parser's choice is nowhere to
@@ -283,6 +289,7 @@ class Executor:
         self.misses: dict[tuple, int] = {}  # mapped instance -> approaches that failed
         self.fronts: dict[tuple, tuple] = {}  # fixture (centroid) -> the side it faces
         self.last_target: tuple | None = None  # where the last successful interaction aimed
+        self.rejected: list[tuple] = []  # (class, xyz): where acting on that class failed
 
     # --- driving -----------------------------------------------------------------------
     def run(self) -> Iterator[dict]:
@@ -307,11 +314,22 @@ class Executor:
         knife put on the counter does not exclude the slices beside it)."""
         return any(c == cls and _in_box(xyz, b, 0.05) for c, b in self.placed_on)
 
+    def _rejected_at(self, xyz, cls: str) -> bool:
+        """Whether acting on ``cls`` failed near ``xyz`` before."""
+        return any(c == cls and math.dist(xyz, p) < REJECT_RADIUS for c, p in self.rejected)
+
+    def _rejected_instance(self, inst: dict, cls: str) -> bool:
+        """Whether a mapped instance of ``cls`` covers a spot where acting on it failed."""
+        return any(c == cls and (_in_box(p, inst["bbox"], 0.05)
+                                 or math.dist(inst["centroid"][:3], p) < REJECT_RADIUS)
+                   for c, p in self.rejected)
+
     def find(self, cls: str, avoid_placed: bool = False) -> dict | None:
         """The mapped instance of ``cls`` to go to: near where this class was used before,
         else the nearest to the agent."""
         insts = [i for i in self.world.map.instances(cls, min_prob=MIN_INSTANCE_PROB)
-                 if all(math.dist(i["centroid"][:3], g) > 0.2 for g in self.gone)]
+                 if all(math.dist(i["centroid"][:3], g) > 0.2 for g in self.gone)
+                 and not self._rejected_instance(i, cls)]
         if avoid_placed:
             insts = [i for i in insts if not self._excluded(i["centroid"], cls)]
         if not insts:
@@ -362,11 +380,12 @@ class Executor:
                 xyz = self._point(c[0])
                 return xyz is not None and _in_box(xyz, inside, 0.1)
             cands = [c for c in cands if within(c)]
-        if avoid_placed and self.placed_on:
+        if (avoid_placed and self.placed_on) or self.rejected:
             keep = []
             for c in cands:
                 xyz = self._point(c[0])
-                if xyz is None or not self._excluded(xyz, cls):
+                if xyz is None or not ((avoid_placed and self._excluded(xyz, cls))
+                                       or self._rejected_at(xyz, cls)):
                     keep.append(c)
             cands = keep
         return cands
@@ -425,9 +444,11 @@ class Executor:
         receptacles."""
         w = self.world
         head_on = head_on or CATALOG[cls].openable  # to see into it (once open)
-        for _ in range(MAX_SEARCH_LEGS):
+        legs = approaches = 0
+        while legs < MAX_SEARCH_LEGS and approaches < MAX_APPROACHES:
             inst = self.find(cls, avoid_placed)
             if inst is not None:
+                approaches += 1
                 # of a row of cabinets, the stretch nearest: its front
                 part = self._nearest_stretch(inst) if head_on else inst
                 arrived = yield from self.approach(part, close, head_on)
@@ -449,6 +470,7 @@ class Executor:
             goal = w.search_goal(cls, self.rng, self.visited)
             if goal is None:
                 break
+            legs += 1
             self.visited.append(goal)
             w.set_nav_goal(goal)
             yield from self.navigate(self._goal_disc(goal),
@@ -603,7 +625,7 @@ class Executor:
         (seen too briefly or too small for the map to hold it yet)."""
         for k, _, _ in self.world.percept.candidates(cls):
             xyz = self._point(k)
-            if xyz is not None:
+            if xyz is not None and not self._rejected_at(xyz, cls):
                 i, j = self.world.map.grid.world_to_cell(xyz[0], xyz[1])
                 return {"cells": np.array([[i, j]]), "centroid": tuple(xyz),
                         "bbox": (*xyz, *xyz)}
@@ -685,6 +707,8 @@ class Executor:
             if self.world.last_success:
                 self.last_target = None if at is None else tuple(float(v) for v in at)
                 return
+            if action in REJECTING and at is not None:  # not a cls there: look elsewhere
+                self.rejected.append((cls, tuple(float(v) for v in at)))
         raise SubgoalFailed("interaction_failed", f"{action} {cls}")
 
     def _view_again(self, cls: str, avoid_placed: bool, inside: tuple, container: str

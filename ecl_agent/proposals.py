@@ -2,7 +2,10 @@
 
 :class:`ProposalModel` turns one RGB frame into :class:`Proposals`: bool masks at the
 input resolution, scores and 1024-d features. Masks come from the proposal network's
-centre heatmap and offset votes (:mod:`ecl_agent.proposal_net`); in oracle mode they
+centre heatmap and offset votes (:mod:`ecl_agent.proposal_net`), snapped to the frame's
+colour-uniform regions (each region goes whole to the label most of its pixels voted
+for: masks follow the edges, and a flat surface split between two peaks is made whole
+again; no learning, no classes); in oracle mode they
 are the ground-truth instance masks (still no classes) and only the features come from
 the network. Features = masked averages of the network's multi-scale maps + colour
 statistics + mask geometry, lifted to 1024-d by a fixed orthonormal matrix.
@@ -38,6 +41,8 @@ FG_THRESHOLD = 0.5           # foreground probability of a pixel
 MAX_PROPOSALS = 48
 MIN_PIXELS = 6               # proposals smaller than this (working-resolution pixels) go
 WORK_SIZE = 160              # pixels are grouped at most at this resolution per side
+SNAP_TAU = 8                 # colour step (0-255, any channel) that separates two regions
+SNAP_MIN_PIXELS = 12         # regions smaller than this keep the network's labels
 
 
 @dataclass
@@ -101,6 +106,37 @@ def group_pixels(fg_logit: torch.Tensor, offset: torch.Tensor, peaks: torch.Tens
     return labels
 
 
+def colour_regions(rgb: np.ndarray, tau: float = SNAP_TAU) -> np.ndarray:
+    """int32 [H, W] ids of the colour-uniform regions of an RGB frame: 4-connected runs of
+    pixels none of whose 4 neighbours differs by ``tau`` or more in any channel (0 = the
+    edge pixels between regions, 1.. = regions)."""
+    a = rgb.astype(np.int16)
+    dx = np.abs(np.diff(a, axis=1)).max(2) >= tau
+    dy = np.abs(np.diff(a, axis=0)).max(2) >= tau
+    edge = np.zeros(rgb.shape[:2], bool)
+    edge[:, 1:] |= dx
+    edge[:, :-1] |= dx
+    edge[1:] |= dy
+    edge[:-1] |= dy
+    _, regions = cv2.connectedComponents((~edge).astype(np.uint8), connectivity=4)
+    return regions.astype(np.int32)
+
+
+def snap_to_regions(labels: np.ndarray, regions: np.ndarray,
+                    min_pixels: int = SNAP_MIN_PIXELS) -> np.ndarray:
+    """Relabel each colour region of at least ``min_pixels`` with the label most of its
+    pixels carry (0 = background included), so proposal masks follow the image's edges
+    and a flat surface split between two votes goes whole to one; edge pixels and
+    smaller regions keep their own label."""
+    n = int(labels.max()) + 1
+    count = int(regions.max()) + 1
+    hist = np.bincount((regions.astype(np.int64) * n + labels).ravel(),
+                       minlength=count * n).reshape(count, n)
+    snapped = hist.sum(1) >= min_pixels
+    snapped[0] = False                                         # the edge pixels
+    return np.where(snapped[regions], hist.argmax(1)[regions], labels)
+
+
 class ProposalModel:
     """The trained proposal network with its inference settings."""
 
@@ -142,6 +178,9 @@ class ProposalModel:
         peaks = find_peaks(heat, PEAK_THRESHOLD, MAX_PROPOSALS)
         work = (min(h, WORK_SIZE), min(w, WORK_SIZE))
         labels = group_pixels(out["fg"][0, 0], out["offset"][0], peaks, work)
+        small = rgb if work == (h, w) else cv2.resize(rgb, work[::-1],
+                                                      interpolation=cv2.INTER_AREA)
+        labels = torch.from_numpy(snap_to_regions(labels.numpy(), colour_regions(small)))
         area = torch.bincount(labels.flatten(), minlength=len(peaks) + 1)[1:]
         ids = torch.nonzero(area >= MIN_PIXELS)[:, 0]
         remap = torch.zeros(len(peaks) + 1, dtype=torch.long)

@@ -431,7 +431,9 @@ class SemanticMap:
         voxels whose fused probability of c is at least ``min_prob`` (so a cabinet above
         a cabinet stays two), joining voxels about ``merge`` metres apart (distant
         surfaces are sampled sparser than a voxel; see ``_components``); components covering
-        fewer than ``min_cells`` BEV cells are dropped. Each is a dict: centroid (x, y, z)
+        fewer than ``min_cells`` BEV cells are dropped. Floor voxels (below
+        ``obstacle_min_z``) take part in none: an object seen there is a proposal that
+        spilled onto the floor, or a depth error. Each is a dict: centroid (x, y, z)
         m (mean of its voxels), cells int [n, 2] (BEV i, j), score (max probability),
         bbox (xmin, ymin, zmin, xmax, ymax, zmax) m, n_voxels."""
         c = self.class_index(c)
@@ -442,7 +444,8 @@ class SemanticMap:
     def _instances(self, c: int, min_prob: float, min_cells: int, merge: float) -> list[dict]:
         v, _ = self._live()
         pc = self._p[:self.n_voxels, c].astype(np.float32)
-        sel = np.flatnonzero(pc >= min_prob)
+        above = self._heights(v) >= self.config.obstacle_min_z - 1e-6
+        sel = np.flatnonzero((pc >= min_prob) & above)
         if not sel.size:
             return []
         labels = self._components(v[sel], merge)

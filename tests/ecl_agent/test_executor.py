@@ -118,9 +118,28 @@ def test_split_long_cuts_a_row_of_drawers_into_stretches():
     assert split_long(short, g) == [short]
 
 
-def run_oracle(scene: str, seed: int, task: dict, read_as: dict | None = None) -> dict:
+class Misreading(OraclePerception):
+    """Oracle perception that reads every instance of some classes as another class
+    (``{seen: read}``): a learned perception's confident false detections."""
+
+    def __init__(self, misread: dict[str, str]):
+        super().__init__()
+        self.misread = misread
+
+    def perceive(self, observation):
+        p = super().perceive(observation)
+        for seen, read in self.misread.items():
+            rows = p.probs[:, CLASS_INDEX[seen]] > 0.5
+            p.probs[rows] = 0.0
+            p.probs[rows, CLASS_INDEX[read]] = 1.0
+        return p
+
+
+def run_oracle(scene: str, seed: int, task: dict, read_as: dict | None = None,
+               perception=None) -> dict:
     """One oracle-agent episode of ``task`` in ``scene``, its program built from
-    ``read_as`` (a misreading of the task) when given, else from the task itself."""
+    ``read_as`` (a misreading of the task) when given, else from the task itself;
+    ``perception`` replaces the oracle's."""
     from ecl_sim.evaluation import Episode
     from ecl_sim.expert import run_expert
 
@@ -132,7 +151,8 @@ def run_oracle(scene: str, seed: int, task: dict, read_as: dict | None = None) -
                      expert["steps"], expert["goal_total"])
         parser = ProgramOf()
         parser.task = read_as or task
-        agent = ECLAgent(parser, OraclePerception(), access="oracle", name="ecl-oracle")
+        agent = ECLAgent(parser, perception or OraclePerception(), access="oracle",
+                         name="ecl-oracle")
         return run_episode(env, agent, ep)
     finally:
         env.close()
@@ -205,3 +225,14 @@ def test_an_object_put_away_excludes_its_receptacle_only_for_its_class():
     assert ex._excluded((0.2, 0.2, 0.9), "PotatoSliced")
     assert not ex._excluded((0.2, 0.2, 0.9), "Knife")
     assert not ex._excluded((0.9, 0.2, 0.9), "PotatoSliced")
+
+
+def test_a_failed_pickup_rejects_the_false_detection_and_the_search_goes_on():
+    """The toaster is read as a fork (the only fork is in a closed drawer): picking the
+    "fork" up fails, and the executor must pass over that spot and go on searching
+    (until this rule, the episode ended there)."""
+    task = _task("pick_and_place_simple", "Fork", "CounterTop")
+    rec = run_oracle("kitchen_0006_p1", 1, task, perception=Misreading({"Toaster": "Fork"}))
+    failed = [a for a in rec["actions"] if a["action"] == "PickupObject" and not a["success"]]
+    assert [a["target_class"] for a in failed] == ["Toaster"]
+    assert rec["success"], rec["agent_events"]

@@ -4,7 +4,14 @@ import torch
 
 from ecl_agent import checkpoint
 from ecl_agent import proposal_net as pn
-from ecl_agent.proposals import ProposalModel, Proposals, make_batch, train_proposals
+from ecl_agent.proposals import (
+    ProposalModel,
+    Proposals,
+    colour_regions,
+    make_batch,
+    snap_to_regions,
+    train_proposals,
+)
 
 
 def synthetic_frame(seed: int, size: int = 64) -> tuple[np.ndarray, np.ndarray]:
@@ -139,3 +146,37 @@ def test_training_resumes_and_is_deterministic(tmp_path, monkeypatch):
     for k, v in wa["model"].items():
         assert torch.equal(v, wb["model"][k]), k
     assert ProposalModel.load(a).config["steps"] == 4
+
+
+def test_snapping_makes_a_split_surface_whole_and_follows_its_edges():
+    """A flat counter front on a noisy wall: the network's votes split it between two
+    labels and leak onto the wall; snapped, it is one label exactly over the counter."""
+    rng = np.random.default_rng(0)
+    rgb = rng.normal(120, 12, (40, 40, 3)).clip(0, 255).astype(np.uint8)   # textured wall
+    rgb[10:30, 5:35] = (200, 60, 40)                                     # the counter
+    rgb[15:20, 12:18] = (30, 140, 220)                                   # a cup on it
+    votes = np.zeros((40, 40), np.int64)
+    votes[8:32, 5:22] = 1          # a fragment, spilling 2 rows onto the wall each side
+    votes[10:30, 22:35] = 2        # the other fragment
+    votes[15:20, 12:18] = 3        # the cup, right
+    regions = colour_regions(rgb)
+    snapped = snap_to_regions(votes, regions)
+    counter = np.zeros((40, 40), bool)
+    counter[10:30, 5:35] = True
+    counter[15:20, 12:18] = False
+    inside = counter & (regions > 0)       # its edge pixels keep their own votes
+    assert inside.sum() > 0.7 * counter.sum()
+    assert (snapped[inside] == 1).all()    # the whole surface, to the majority vote
+    assert (snapped[15:20, 12:18] == 3).all()                             # the cup stays
+    wall = np.ones((40, 40), bool)
+    wall[8:32, 3:37] = False      # away from the counter's edge pixels
+    assert (snapped[wall] == 0).all()
+
+
+def test_colour_regions_separate_colours_and_mark_edges():
+    rgb = np.zeros((10, 10, 3), np.uint8)
+    rgb[:, 5:] = 100
+    regions = colour_regions(rgb)
+    assert (regions[:, 4:6] == 0).all()                     # edge pixels on both sides
+    assert len(np.unique(regions[:, :4])) == 1 and len(np.unique(regions[:, 6:])) == 1
+    assert regions[0, 0] != regions[0, 9]

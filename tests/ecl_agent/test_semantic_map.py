@@ -81,6 +81,24 @@ def test_two_separate_objects_count_as_two_instances():
     assert sorted(np.sign(d["centroid"][1]) for d in found) == [-1, 1]
 
 
+def test_a_label_spilled_onto_the_floor_makes_no_instance():
+    """A proposal that covers the box and the floor in front of it (as a learned one can):
+    the floor's voxels take the label too, but only the box above the floor is an
+    instance."""
+    m = SemanticMap(num_classes=3)
+    depth, hit = render(POSE, [BOX])
+    spill = np.where(hit < 0, 0, hit)              # every floor pixel read as the box
+    m.update(POSE, depth, spill, one_hot([1]))
+    floor = m.world_to_cell(1.0, 0.0)
+    assert m.class_prob(1)[floor] > 0.99          # the voxels keep what was seen
+    (inst,) = m.instances(1)
+    assert inst["bbox"][0] >= 2.0 - 0.05 - 1e-6 and inst["bbox"][2] >= 0.05 - 1e-6
+    depth, _ = render(POSE, [])
+    alone = SemanticMap(num_classes=3)
+    alone.update(POSE, depth, np.zeros_like(hit), one_hot([1]))   # a floor read as class 1
+    assert alone.instances(1) == []
+
+
 def test_stacked_objects_stay_apart_in_3d():
     lower, upper = ((2.0, -0.3, 0.0), (2.3, 0.3, 0.7)), ((2.0, -0.3, 1.3), (2.3, 0.3, 1.8))
     pose = CameraPose(0.0, 0.0, 0.0, 10.0)
