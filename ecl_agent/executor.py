@@ -57,6 +57,8 @@ APPROACH = (0.4, 1.0)  # metres: ring of goal cells around a target instance
 CLOSE_APPROACH = (0.2, 0.6)
 HEAD_ON = 0.25  # metres: half-width of the band square in front of a receptacle
 CLEARANCE = 1.5  # metres: free floor looked at to tell a fixture's front from its back
+THIN = 0.15  # metres: a fixture mapped thinner than this along one axis is only its face
+TIE = 0.3  # metres of clearance within which two sides could both be a fixture's front
 STRETCH = 0.6  # metres: a long receptacle is searched in stretches this long
 SECOND_VIEW = 0.5  # metres: a second look into a receptacle is from at least this far aside
 MAX_PARTS = 4  # doors or drawers opened per receptacle stretch
@@ -68,6 +70,8 @@ MAX_LOOK_INSIDE = 10  # doors and drawers opened per episode to search inside
 SAME_SPOT = 0.5  # metres: an opened part is looked for this close to where it was opened
 MAX_MISSES = 2  # failed approaches after which a mapped instance is given up
 MIN_INSTANCE_PROB = 0.45
+WEAK_INSTANCE_PROB = 0.25  # when nothing surer is mapped: such instances are walked up to
+MAX_WEAK = 4  # weak instances checked up close per GotoLocation
 MIN_ACT_PROB = 0.5  # a proposal is acted on only when at least this likely the target
 MAX_FAILED_OPENS = 2  # per receptacle stretch looked into: then the next one
 TALL = 1.3  # metres: receptacles whose top is higher are looked into from farther away
@@ -253,11 +257,26 @@ def clearance(bbox, side, grid, free: np.ndarray, limit: float = CLEARANCE) -> f
     return n * res
 
 
-def front_side(bbox, grid, free: np.ndarray) -> tuple[int, int]:
+def front_side(bbox, grid, free: np.ndarray, seen_from=None) -> tuple[int, int]:
     """The side a fixture faces: the one with the most free floor in front of it compared
-    with behind it (a fridge's back and a counter's back stand against a wall)."""
-    return max(SIDES, key=lambda d: clearance(bbox, d, grid, free)
-               - clearance(bbox, (-d[0], -d[1]), grid, free))
+    with behind it (a fridge's back and a counter's back stand against a wall). A fixture
+    mapped only as a thin slab (its front, seen from afar) faces along its thin axis.
+    Sides within ``TIE`` m of the best (a microwave at the end of a counter has free
+    floor before it and beside it) go to the one facing ``seen_from`` (x, y), where the
+    agent saw it from."""
+    sides = SIDES
+    extent = (bbox[3] - bbox[0], bbox[4] - bbox[1])
+    if min(extent) < THIN and max(extent) >= 2 * THIN:
+        thin = int(np.argmin(extent))
+        sides = tuple(d for d in SIDES if d[thin])
+    score = {d: clearance(bbox, d, grid, free) - clearance(bbox, (-d[0], -d[1]), grid, free)
+             for d in sides}
+    best = max(sides, key=score.get)
+    if seen_from is None:
+        return best
+    cx, cy = bbox_centre(bbox)
+    near = [d for d in sides if score[d] >= score[best] - TIE]
+    return max(near, key=lambda d: d[0] * (seen_from[0] - cx) + d[1] * (seen_from[1] - cy))
 
 
 def front_band(bbox, grid, side, half_width: float = HEAD_ON) -> np.ndarray:
@@ -324,10 +343,11 @@ class Executor:
                                  or math.dist(inst["centroid"][:3], p) < REJECT_RADIUS)
                    for c, p in self.rejected)
 
-    def find(self, cls: str, avoid_placed: bool = False) -> dict | None:
-        """The mapped instance of ``cls`` to go to: near where this class was used before,
-        else the nearest to the agent."""
-        insts = [i for i in self.world.map.instances(cls, min_prob=MIN_INSTANCE_PROB)
+    def find(self, cls: str, avoid_placed: bool = False,
+             min_prob: float = MIN_INSTANCE_PROB) -> dict | None:
+        """The mapped instance of ``cls`` (at least ``min_prob`` likely) to go to: near
+        where this class was used before, else the nearest to the agent."""
+        insts = [i for i in self.world.map.instances(cls, min_prob=min_prob)
                  if all(math.dist(i["centroid"][:3], g) > 0.2 for g in self.gone)
                  and not self._rejected_instance(i, cls)]
         if avoid_placed:
@@ -403,7 +423,7 @@ class Executor:
         if key not in self.fronts:
             w = self.world
             self.fronts[key] = front_side(inst["bbox"], w.map.grid,
-                                          w.map.explored() & ~w.map.obstacle())
+                                          w.map.explored() & ~w.map.obstacle(), w.pose[:2])
         return self.fronts[key]
 
     def _point(self, k: int):
@@ -481,8 +501,24 @@ class Executor:
             return True
         if self.find(cls, avoid_placed) is not None:
             return False  # mapped but out of reach: not hidden
+        if (yield from self.check_weak(cls, avoid_placed)):
+            return True
         found = yield from self.look_inside(cls, avoid_placed)
         return found
+
+    def check_weak(self, cls: str, avoid_placed: bool) -> Iterator[dict]:
+        """Walk up to the instances the map holds as only weakly ``cls`` (seen small or
+        far, where grounding is least sure) and look again up close; returns whether one
+        is ``cls`` in view and reach. Those that are not are given up."""
+        for _ in range(MAX_WEAK):
+            inst = self.find(cls, avoid_placed, min_prob=WEAK_INSTANCE_PROB)
+            if inst is None:
+                return False
+            yield from self.approach(inst, close=True)
+            if self.visible(cls, avoid_placed):
+                return True
+            self.gone.append(tuple(inst["centroid"][:3]))
+        return False
 
     def _nearest_stretch(self, inst: dict) -> dict:
         x, y = self.world.pose[:2]
@@ -680,6 +716,8 @@ class Executor:
             cands = [c for c in self.visible(cls, avoid_placed, inside) if c[0] not in tried]
             if not cands:
                 found = yield from self.sweep(cls, avoid_placed, inside)
+                if not found and inside is not None:  # where the map saw it go
+                    found = yield from self._face_mapped(cls, avoid_placed, inside)
                 far = None if (found or inside is not None or avoid_placed) \
                     else self._seen_farther(cls)
                 if far is not None:  # in view but out of reach (an open door's inside)
@@ -710,6 +748,19 @@ class Executor:
             if action in REJECTING and at is not None:  # not a cls there: look elsewhere
                 self.rejected.append((cls, tuple(float(v) for v in at)))
         raise SubgoalFailed("interaction_failed", f"{action} {cls}")
+
+    def _face_mapped(self, cls: str, avoid_placed: bool, inside: tuple) -> Iterator[dict]:
+        """Turn and tilt toward the mapped instance of ``cls`` ``inside`` a bbox (an object
+        put on a fridge's bottom shelf is below a sweep's tilts from up close); returns
+        whether it is then visible in there."""
+        centre = bbox_centre(inside)
+        insts = [i for i in self.world.map.instances(cls, min_prob=MIN_INSTANCE_PROB)
+                 if _in_box(i["centroid"], inside, 0.1)]
+        if not insts:
+            return False
+        inst = min(insts, key=lambda i: math.dist(i["centroid"][:2], centre))
+        yield from self.face(inst["centroid"])
+        return bool(self.visible(cls, avoid_placed, inside))
 
     def _view_again(self, cls: str, avoid_placed: bool, inside: tuple, container: str
                     ) -> Iterator[dict]:

@@ -218,6 +218,19 @@ def test_front_side_faces_the_free_floor():
     assert front_side((2.0, 2.0, 0.0, 2.4, 2.4, 0.8), g, free) == (0, -1)
 
 
+def test_a_fixture_mapped_as_a_thin_slab_faces_along_its_thin_axis():
+    """Only a fridge's door face is mapped yet (5 cm deep), with free floor before it and
+    to its left alike: its front is the face, not the side."""
+    from ecl_agent.executor import clearance, front_side
+    g = BEVGrid(0.0, 0.0, 0.05, (80, 80))
+    free = np.ones((80, 80), bool)
+    free[:, 41:] = False   # behind the face: the unseen fridge body, then a wall
+    free[52:, 38:] = False  # right of it: a counter
+    slab = (1.6, 2.0, 0.5, 2.6, 2.05, 1.6)
+    assert clearance(slab, (-1, 0), g, free) == clearance(slab, (0, -1), g, free) == 1.5
+    assert front_side(slab, g, free) == (0, -1)
+
+
 def test_an_object_put_away_excludes_its_receptacle_only_for_its_class():
     from ecl_agent.executor import Executor
     ex = Executor(world=None, program=[])
