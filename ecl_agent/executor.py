@@ -750,8 +750,9 @@ class Executor:
         raise SubgoalFailed("interaction_failed", f"{action} {cls}")
 
     def _face_mapped(self, cls: str, avoid_placed: bool, inside: tuple) -> Iterator[dict]:
-        """Turn and tilt toward the mapped instance of ``cls`` ``inside`` a bbox (an object
-        put on a fridge's bottom shelf is below a sweep's tilts from up close); returns
+        """Turn and tilt toward the mapped instance of ``cls`` ``inside`` a bbox, walking
+        up to it when that is not enough (an object put on a fridge's bottom shelf is
+        below a sweep's tilts, or beyond reach from where the door was opened); returns
         whether it is then visible in there."""
         centre = bbox_centre(inside)
         insts = [i for i in self.world.map.instances(cls, min_prob=MIN_INSTANCE_PROB)
@@ -760,6 +761,8 @@ class Executor:
             return False
         inst = min(insts, key=lambda i: math.dist(i["centroid"][:2], centre))
         yield from self.face(inst["centroid"])
+        if not self.visible(cls, avoid_placed, inside):
+            yield from self.approach(inst, close=True)
         return bool(self.visible(cls, avoid_placed, inside))
 
     def _view_again(self, cls: str, avoid_placed: bool, inside: tuple, container: str
