@@ -22,8 +22,11 @@ Skills, all deterministic given the world:
   the pickup.
 * facing fixtures: receptacles to open or look into, and basins to rinse in, are
   approached square in front of the side they face -- the side with free floor before
-  it and not behind it (:func:`front_side`); of a long row of cabinets, the nearest
-  stretch.
+  it and not behind it, along the thin axis of one mapped only as a slab, toward where
+  it was seen from between near ties (:func:`front_side`); of a long row of cabinets,
+  the nearest stretch.
+* weakly mapped targets (probability ``WEAK_INSTANCE_PROB`` up to ``MIN_INSTANCE_PROB``)
+  are walked up to and looked at again before closed receptacles are searched.
 * giving up on map instances: one found missing up close (moved, or a false detection)
   or that cannot be reached after ``MAX_MISSES`` tries is forgotten, and the search goes
   on.
