@@ -272,8 +272,8 @@ def front_side(bbox, grid, free: np.ndarray, seen_from=None) -> tuple[int, int]:
     if min(extent) < THIN and max(extent) >= 2 * THIN:
         thin = int(np.argmin(extent))
         sides = tuple(d for d in SIDES if d[thin])
-    score = {d: clearance(bbox, d, grid, free) - clearance(bbox, (-d[0], -d[1]), grid, free)
-             for d in sides}
+    out = {d: clearance(bbox, d, grid, free) for d in sides}  # each side's opposite is in too
+    score = {d: out[d] - out[(-d[0], -d[1])] for d in sides}
     best = max(sides, key=score.get)
     if seen_from is None:
         return best
@@ -752,17 +752,22 @@ class Executor:
                 self.rejected.append((cls, tuple(float(v) for v in at)))
         raise SubgoalFailed("interaction_failed", f"{action} {cls}")
 
+    def _nearest_mapped(self, cls: str, xy, within: tuple | None = None) -> dict | None:
+        """The mapped instance of ``cls`` whose centroid is nearest ``xy`` (in the plane),
+        of those whose centroid lies ``within`` a bbox when one is given; None if none."""
+        insts = self.world.map.instances(cls, min_prob=MIN_INSTANCE_PROB)
+        if within is not None:
+            insts = [i for i in insts if _in_box(i["centroid"], within, 0.1)]
+        return min(insts, key=lambda i: math.dist(i["centroid"][:2], xy), default=None)
+
     def _face_mapped(self, cls: str, avoid_placed: bool, inside: tuple) -> Iterator[dict]:
         """Turn and tilt toward the mapped instance of ``cls`` ``inside`` a bbox, walking
         up to it when that is not enough (an object put on a fridge's bottom shelf is
         below a sweep's tilts, or beyond reach from where the door was opened); returns
         whether it is then visible in there."""
-        centre = bbox_centre(inside)
-        insts = [i for i in self.world.map.instances(cls, min_prob=MIN_INSTANCE_PROB)
-                 if _in_box(i["centroid"], inside, 0.1)]
-        if not insts:
+        inst = self._nearest_mapped(cls, bbox_centre(inside), within=inside)
+        if inst is None:
             return False
-        inst = min(insts, key=lambda i: math.dist(i["centroid"][:2], centre))
         yield from self.face(inst["centroid"])
         if not self.visible(cls, avoid_placed, inside):
             yield from self.approach(inst, close=True)
@@ -773,11 +778,9 @@ class Executor:
         """Look for ``cls`` ``inside`` the ``container`` it was put in from a second
         vantage point on the container's ring (a basin's rim or a fridge door may hide it
         from the first); returns whether it is visible in there."""
-        centre = bbox_centre(inside)
-        insts = self.world.map.instances(container, min_prob=MIN_INSTANCE_PROB)
-        if not insts:
+        inst = self._nearest_mapped(container, bbox_centre(inside))
+        if inst is None:
             return False
-        inst = min(insts, key=lambda i: math.dist(i["centroid"][:2], centre))
         if not (yield from self.second_view(inst)):
             return False
         if self.visible(cls, avoid_placed, inside):
