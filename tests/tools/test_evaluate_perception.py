@@ -16,6 +16,15 @@ KEYS = ("grounding_acc", "grounding_acc_small", "grounding_acc_large", "depth_ab
         "depth_rmse", "depth_delta1", "sigma_error_spearman")
 
 
+def commit_frames(split_dir, traj_data: dict, frames) -> None:
+    """Write and commit one trajectory of (rgb, instance) frames, depth 1 m, poses 0."""
+    tmp, entry = ds.write_trajectory(
+        split_dir, traj_data,
+        [(rgb, np.ones((64, 64), np.float32), inst) for rgb, inst in frames],
+        {"pose": [[0, 0, 0, 0]] * len(frames)})
+    ds.commit_trajectory(tmp, entry)
+
+
 def write_split(root, split="test_unseen", n_traj=2, n_frames=3):
     split_dir = root / split
     for t in range(n_traj):
@@ -28,11 +37,7 @@ def write_split(root, split="test_unseen", n_traj=2, n_frames=3):
             "image_size": {"height": 64, "width": 64},
             "instance_table": {"1": ["Apple_0", "Apple"], "2": ["Fridge_0", "Fridge"],
                                "3": ["Mug_0", "Mug"]}}
-        tmp, entry = ds.write_trajectory(
-            split_dir, traj_data,
-            [(rgb, np.ones((64, 64), np.float32), inst) for rgb, inst in frames],
-            {"pose": [[0, 0, 0, 0]] * n_frames})
-        ds.commit_trajectory(tmp, entry)
+        commit_frames(split_dir, traj_data, frames)
 
 
 @pytest.fixture()
@@ -104,11 +109,7 @@ def write_demos(root, split="train", n_traj=4, n_frames=3):
             "image_size": {"height": 64, "width": 64},
             "instance_table": {"1": ["Mug_0", "Mug"], "2": ["Fridge_0", "Fridge"],
                                "3": ["Mug_1", "Mug"]}}
-        tmp, entry = ds.write_trajectory(
-            split_dir, traj_data,
-            [(rgb, np.ones((64, 64), np.float32), inst) for rgb, inst in frames],
-            {"pose": [[0, 0, 0, 0]] * n_frames})
-        ds.commit_trajectory(tmp, entry)
+        commit_frames(split_dir, traj_data, frames)
 
 
 def test_propagated_recipe_end_to_end_through_the_cli(tmp_path, tiny_models, capsys):
