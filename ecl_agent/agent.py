@@ -74,7 +74,7 @@ class ECLAgent:
         if self.last_success and self._acted_at is not None:
             self.map.forget(self._acted_at)  # e.g. a tomato is slices now: map them anew
         self.tracker.update(observation["odometry"])
-        self.percept = self.perception.perceive(observation)
+        self.percept = self.perception.perceive(observation, horizon=self.tracker.pose[3])
         p = self.percept
         if self.holding:  # the carried object fills the view close up: not part of the room
             p.hide(self._held_silhouette(p))

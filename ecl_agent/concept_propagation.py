@@ -230,11 +230,15 @@ def share_anchors(anchors: dict[int, dict[int, str]], scenes: list[str]) -> dict
 
 
 def extract_instances(data, split: str, proposal_model, stride: int = 1,
-                      progress: bool = True) -> dict:
+                      progress: bool = True, depth_model=None) -> dict:
     """Oracle-proposal (instance-mask) features of every ``stride``-th frame of a split:
     ``features`` float16 [N, 1024], ``traj`` / ``frame`` / ``instance`` long [N] (the
     trajectory's index in ``dirs``, the frame, the class-agnostic instance id), ``area``
-    float [N] (image fraction), ``dirs`` (trajectory folders)."""
+    float [N] (image fraction), ``dirs`` (trajectory folders). With a ``depth_model``
+    (a :class:`~ecl_agent.depth.DepthModel`), the features carry the masks' metric cues
+    (:mod:`ecl_agent.metric_cues`) from its predicted depth and the frame's camera tilt
+    (odometry): no depth labels are read."""
+    from ecl_agent import metric_cues as mc
     from ecl_sim import dataset as ds
     dirs = [str(d) for d in ds.trajectory_dirs(data, split)]
     rec = {k: [] for k in ("features", "traj", "frame", "instance", "area")}
@@ -250,7 +254,11 @@ def extract_instances(data, split: str, proposal_model, stride: int = 1,
             ids = ids[ids > 0]
             if len(o) == 0:
                 continue
-            rec["features"].append(torch.from_numpy(o.features).half())
+            feats = o.features
+            if depth_model is not None:
+                depth, _ = depth_model.predict(f["rgb"])
+                feats = mc.with_cues(feats, mc.mask_cues(o.masks, depth, frame_horizon(td, i)))
+            rec["features"].append(torch.from_numpy(feats).half())
             rec["traj"] += [t] * len(o)
             rec["frame"] += [i] * len(o)
             rec["instance"] += [int(k) for k in ids]
@@ -265,19 +273,33 @@ def extract_instances(data, split: str, proposal_model, stride: int = 1,
             "dirs": dirs}
 
 
+def frame_horizon(traj_data: dict, frame: int) -> float:
+    """The camera tilt (degrees, positive down) of a demonstration frame: the agent's own
+    odometry-integrated pose, not a label."""
+    return float(traj_data["poses"]["pose"][frame][3])
+
+
 def cached_instances(data, split: str, proposals_dir, stride: int = 1,
-                     progress: bool = True) -> dict:
+                     progress: bool = True, depth_dir=None) -> dict:
     """:func:`extract_instances`, cached under ``proposals_dir/feature_cache/`` keyed by
-    the split, the stride and the proposal checkpoint."""
+    the split, the stride, the proposal checkpoint and (metric cues) the depth one."""
+    from ecl_agent import metric_cues as mc
     from ecl_agent.proposals import CHECKPOINT as PCK, ProposalModel
     ck = Path(proposals_dir) / f"{PCK}.pt"
-    key = hashlib.sha256(json.dumps(["instances", str(Path(data).resolve()), split, stride,
-                                     ck.stat().st_mtime_ns, ck.stat().st_size])
-                         .encode()).hexdigest()[:16]
+    parts = ["instances", str(Path(data).resolve()), split, stride,
+             ck.stat().st_mtime_ns, ck.stat().st_size]
+    depth_model = None
+    if depth_dir is not None:
+        from ecl_agent.depth import CHECKPOINT as DCK, DepthModel
+        dk = Path(depth_dir) / f"{DCK}.pt"
+        depth_model = DepthModel.load(depth_dir)
+        parts += ["cues", mc.VERSION, str(dk.resolve()), dk.stat().st_mtime_ns, dk.stat().st_size]
+    key = hashlib.sha256(json.dumps(parts).encode()).hexdigest()[:16]
     path = Path(proposals_dir) / "feature_cache" / f"instances_{split}_{key}.pt"
     if path.exists():
         return checkpoint.load(path)["model"]
-    cache = extract_instances(data, split, ProposalModel.load(proposals_dir), stride, progress)
+    cache = extract_instances(data, split, ProposalModel.load(proposals_dir), stride, progress,
+                              depth_model=depth_model)
     checkpoint.save(path, {"model": cache})
     return cache
 
@@ -341,7 +363,7 @@ def train_propagated(data, out, *, proposals_dir, variant: str = "words", steps:
                      share_scenes: bool = False, scenes: list | None = None,
                      openings: bool = False, opened: dict | None = None,
                      openable: list | None = None, holdout_scenes: bool = False,
-                     checkpoint_every: int = 500) -> dict:
+                     checkpoint_every: int = 500, depth_dir=None) -> dict:
     """Train the concept learner on instance-propagated interaction anchors (the
     ``--recipe propagated`` of the training CLI); writes ``out/concepts.pt`` in the same
     format as :func:`train_concepts` (loads with :class:`ConceptModel`).
@@ -362,7 +384,10 @@ def train_propagated(data, out, *, proposals_dir, variant: str = "words", steps:
     * ``holdout``: trajectories kept out; the scale of the probabilities is fitted on
       their propagated pairs (:func:`fit_scale`) into ``config["calibration"]``;
       ``holdout_scenes``: whole scenes are held out (calibration on unseen rooms, as at
-      test time; always so with ``share_scenes``).
+      test time; always so with ``share_scenes``);
+    * ``depth_dir``: a trained depth run; the features then carry metric cues from its
+      predicted depth (:mod:`ecl_agent.metric_cues`), and so must they at inference
+      (``config["metric_cues"]``).
 
     Deterministic given ``seed``. Not resumable mid-run: it retrains from scratch, except
     that a finished checkpoint of the same recipe, variant, steps and seed in ``out`` is
@@ -377,13 +402,16 @@ def train_propagated(data, out, *, proposals_dir, variant: str = "words", steps:
         pc = prev.get("config", {})
         want = {"recipe": "propagated", "variant": variant, "seed": seed,
                 "steps": steps + self_train * self_train_steps}
-        if all(pc.get(k) == v for k, v in want.items()) and int(prev["step"]) >= want["steps"]:
+        same = all(pc.get(k) == v for k, v in want.items()) \
+            and bool(pc.get("metric_cues")) == (depth_dir is not None)
+        if same and int(prev["step"]) >= want["steps"]:
             return {"recipe": "propagated", "steps": want["steps"], "resumed_from": want["steps"],
                     "pairs": pc.get("pairs"), "calibration": pc.get("calibration", {}),
                     "self_train_rounds": pc.get("self_train_rounds", []),
                     "checkpoint": str(out / f"{CHECKPOINT}.pt"), "seconds": 0.0}
     if cache is None:
-        cache = cached_instances(data, split, proposals_dir, stride, progress)
+        cache = cached_instances(data, split, proposals_dir, stride, progress,
+                                 depth_dir=depth_dir)
     dirs = list(cache["dirs"])
     if anchors is None:
         anchors = {t: anchor_instances(d) for t, d in
@@ -445,6 +473,8 @@ def train_propagated(data, out, *, proposals_dir, variant: str = "words", steps:
               "self_train_threshold": self_train_threshold, "holdout": holdout,
               "share_scenes": share_scenes, "openings": openings,
               "holdout_scenes": holdout_scenes or share_scenes,
+              "metric_cues": depth_dir is not None,
+              "depth_dir": None if depth_dir is None else str(depth_dir),
               "objective": "ce", "word_counts": word_counts, "dim": dim,
               "anchored_instances": int(sum(len(v) for t, v in anchors.items()
                                             if t not in held_t))}

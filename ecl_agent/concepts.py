@@ -764,6 +764,12 @@ class ConceptModel:
             raise ValueError("probability_mode 'calibrated' needs a fitted scale")
         self.probability_mode = mode
 
+    @property
+    def metric_cues(self) -> bool:
+        """Whether this model was trained on features carrying metric cues (then so must
+        its inputs be: :func:`ecl_agent.metric_cues.with_cues`)."""
+        return bool(self.config.get("metric_cues"))
+
     @classmethod
     def load(cls, run_dir, probability_mode: str | None = None) -> "ConceptModel":
         ck = checkpoint.load(Path(run_dir) / f"{CHECKPOINT}.pt")

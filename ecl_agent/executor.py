@@ -49,8 +49,10 @@ import math
 from typing import Iterator, Protocol
 
 import numpy as np
+from scipy import ndimage
 
 from ecl_agent import navigation
+from ecl_agent.perception import CLASS_INDEX
 from ecl_sim.actions import HORIZON_MAX, HORIZON_MIN, INTERACT_DISTANCE, LOOK_STEP, MOVE_STEP
 from ecl_sim.camera import CAMERA_HEIGHT
 from ecl_sim.catalog import CATALOG
@@ -80,6 +82,8 @@ MAX_FAILED_OPENS = 2  # per receptacle stretch looked into: then the next one
 TALL = 1.3  # metres: receptacles whose top is higher are looked into from farther away
 REJECT_RADIUS = 0.2  # metres: proposals this close to a failed pickup's spot are passed over
 REJECTING = ("PickupObject",)  # a failure of these in reach says "not that class"
+PUT_THERE_MIN_PROB = 0.01  # an object the agent put away is taken back at least this likely
+PUT_THERE_MAX_AREA = 0.2  # image fraction: bigger proposals are the receptacle, not it
 
 
 # Classes one common word names ("lamp", "light"): when the parser's choice is nowhere to
@@ -127,6 +131,16 @@ def _in_box(xyz, box, margin: float) -> bool:
     ``margin`` metres in x and y."""
     return (box[0] - margin <= xyz[0] <= box[3] + margin
             and box[1] - margin <= xyz[1] <= box[4] + margin)
+
+
+def main_part(mask: np.ndarray) -> np.ndarray:
+    """The largest 8-connected part of a mask. The simulator acts on the instance a mask
+    overlaps most, so a thin knife's mask with slivers of the counter's edge strayed into
+    it would pick up the counter."""
+    labels, n = ndimage.label(mask, structure=np.ones((3, 3), bool))
+    if n <= 1:
+        return mask
+    return labels == np.argmax(np.bincount(labels.ravel())[1:]) + 1
 
 
 def bbox_centre(box) -> tuple[float, float]:
@@ -312,6 +326,7 @@ class Executor:
         self.fronts: dict[tuple, tuple] = {}  # fixture (centroid) -> the side it faces
         self.last_target: tuple | None = None  # where the last successful interaction aimed
         self.rejected: list[tuple] = []  # (class, xyz): where acting on that class failed
+        self.taking_back = False  # in a pickup of what the agent itself put somewhere
 
     # --- driving -----------------------------------------------------------------------
     def run(self) -> Iterator[dict]:
@@ -403,6 +418,8 @@ class Executor:
                 xyz = self._point(c[0])
                 return xyz is not None and _in_box(xyz, inside, 0.1)
             cands = [c for c in cands if within(c)]
+            if not cands and self.taking_back:  # the agent put it there: what lies there
+                return self.put_there(cls, inside)
         if (avoid_placed and self.placed_on) or self.rejected:
             keep = []
             for c in cands:
@@ -714,6 +731,16 @@ class Executor:
         """Act on a visible ``cls`` (only one ``inside`` a bbox, when given, e.g. the object
         just put into a sink); re-approach (the ``container``) when none is visible;
         raises SubgoalFailed."""
+        # taking back what the agent put ``inside``: what lies there counts as visible
+        # (:meth:`put_there`); an interaction nested in this one (opening a door on the
+        # way) restores the outer one's setting
+        outer, self.taking_back = self.taking_back, action == "PickupObject" and inside is not None
+        try:
+            yield from self._interact(action, cls, avoid_placed, inside, container)
+        finally:
+            self.taking_back = outer
+
+    def _interact(self, action, cls, avoid_placed, inside, container) -> Iterator[dict]:
         tried: set = set()
         for attempt in range(4):
             cands = [c for c in self.visible(cls, avoid_placed, inside) if c[0] not in tried]
@@ -744,13 +771,34 @@ class Executor:
             k = cands[0][0]
             tried.add(k)
             at = self._point(k)
-            yield _act(action, self.world.percept.masks[k], cls)
+            yield _act(action, main_part(self.world.percept.masks[k]), cls)
             if self.world.last_success:
                 self.last_target = None if at is None else tuple(float(v) for v in at)
                 return
             if action in REJECTING and at is not None:  # not a cls there: look elsewhere
                 self.rejected.append((cls, tuple(float(v) for v in at)))
         raise SubgoalFailed("interaction_failed", f"{action} {cls}")
+
+    def put_there(self, cls: str, box: tuple) -> list[tuple[int, float, float]]:
+        """Proposals in reach lying in ``box``, where the agent itself put a ``cls`` (into
+        an appliance or a basin), that are object-sized and not certainly something else:
+        ``(index, probability of cls, distance)``, likeliest first. The agent knows what it
+        put there even when grounding does not recognise it there (a learned perception's
+        small objects); a ``cls`` with zero probability is never taken."""
+        p = self.world.percept
+        area = p.masks.reshape(len(p.masks), -1).mean(1) if len(p.masks) else []
+        out = []
+        for k in range(len(p.masks)):
+            prob = float(p.probs[k, CLASS_INDEX[cls]])
+            if prob < PUT_THERE_MIN_PROB or area[k] > PUT_THERE_MAX_AREA:
+                continue
+            xyz = self._point(k)
+            if xyz is None or not _in_box(xyz, box, 0.1) or self._rejected_at(xyz, cls):
+                continue
+            dist = p.distance(k)
+            if dist <= REACH:
+                out.append((k, prob, dist))
+        return sorted(out, key=lambda t: (-t[1], t[2]))
 
     def _nearest_mapped(self, cls: str, xy, within: tuple | None = None) -> dict | None:
         """The mapped instance of ``cls`` whose centroid is nearest ``xy`` (in the plane),

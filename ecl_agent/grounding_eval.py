@@ -15,7 +15,7 @@ grounded class, plus a "missed" column for unrecalled instances) are kept as wel
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -280,12 +280,21 @@ def pick_frames(frame_counts: list[int], max_frames: int | None) -> list[tuple[i
 
 def evaluate_grounding(data, split, proposal_model, concept_model, *, max_frames=None,
                        min_area: float = MIN_AREA, modes=("predicted", "oracle"),
-                       progress: bool = False, learnable=None) -> dict[str, tuple[dict, Tally]]:
+                       progress: bool = False, learnable=None,
+                       depth_model=None) -> dict[str, tuple[dict, Tally]]:
     """``{mode: (summary, tally)}`` over frames of ``data/split`` for each proposal mode
-    (``learnable``: classes to report ``grounding_acc_learnable`` over)."""
+    (``learnable``: classes to report ``grounding_acc_learnable`` over). A concept model
+    trained with metric cues needs the ``depth_model`` they are computed from (its
+    predicted depth, the frame's camera tilt from odometry)."""
     from tqdm import tqdm
 
+    from ecl_agent import metric_cues as mc
+    from ecl_agent.concept_propagation import frame_horizon
     from ecl_sim import dataset as ds
+    cues = bool(getattr(concept_model, "metric_cues", False))
+    if cues and depth_model is None:
+        raise ValueError("this concept model was trained with metric cues: a depth model "
+                         "is needed to evaluate it")
     dirs = ds.trajectory_dirs(data, split)
     if not dirs:
         raise ValueError(f"{Path(data) / split}: no trajectories")
@@ -296,9 +305,13 @@ def evaluate_grounding(data, split, proposal_model, concept_model, *, max_frames
         f = ds.load_frame(dirs[t], i)
         gt_masks, gt_classes = visible_instances(f["instance"], instance_classes(metas[t]),
                                                  min_area)
+        depth = depth_model.predict(f["rgb"])[0] if cues else None
         for mode in modes:
             props = (proposal_model.oracle(f["rgb"], f["instance"]) if mode == "oracle"
                      else proposal_model(f["rgb"]))
+            if cues and len(props):
+                props = replace(props, features=mc.with_cues(
+                    props.features, mc.mask_cues(props.masks, depth, frame_horizon(metas[t], i))))
             idx, prob = concept_model.ground(props)
             score_frame(tallies[mode], gt_masks, gt_classes, props.masks,
                         [concept_model.classes[k] for k in idx], prob, min_area)

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from ecl_agent import metric_cues as mc
 from ecl_sim.camera import pixel_rays
 from ecl_sim.catalog import CATALOG
 
@@ -149,20 +150,33 @@ class LearnedPerception:
         self.concept_model = concept_model
         self.min_score = min_score
 
-    def perceive(self, observation: dict) -> Percept:
+    def perceive(self, observation: dict, horizon: float | None = None) -> Percept:
+        """``horizon``: the camera tilt (degrees, from odometry); needed by a concept model
+        trained with metric cues."""
         rgb = observation["rgb"]
         depth, sigma = self.depth_model.predict(rgb)
         props = self.proposal_model.propose(rgb)
         keep = np.asarray(props.scores) >= self.min_score
         masks = np.asarray(props.masks)[keep]
-        feats = np.asarray(props.features)[keep]
-        if len(masks):
-            probs = self.concept_model.probabilities(feats)
-            probs = _resample_probs(np.asarray(probs), list(self.concept_model.classes))
-        else:
-            probs = np.zeros((0, len(CLASSES)), np.float32)
+        probs = self.ground(masks, np.asarray(props.features)[keep], depth, horizon)
         return Percept(depth.astype(np.float32), sigma.astype(np.float32), masks.astype(bool),
-                       probs.astype(np.float32))
+                       probs)
+
+    def ground(self, masks: np.ndarray, features: np.ndarray, depth: np.ndarray,
+               horizon: float | None) -> np.ndarray:
+        """float32 [N, len(CLASSES)] class probabilities of proposals (``masks`` [N, H, W],
+        ``features`` [N, 1024]); a concept model trained with metric cues gets them from
+        ``depth`` and the camera tilt ``horizon`` (degrees)."""
+        if not len(masks):
+            return np.zeros((0, len(CLASSES)), np.float32)
+        if getattr(self.concept_model, "metric_cues", False):
+            if horizon is None:
+                raise ValueError("this concept model needs metric cues: pass the camera "
+                                 "horizon to perceive()")
+            features = mc.with_cues(features, mc.mask_cues(masks, depth, horizon))
+        probs = self.concept_model.probabilities(features)
+        return _resample_probs(np.asarray(probs), list(self.concept_model.classes)
+                               ).astype(np.float32)
 
 
 class OraclePerception:
@@ -171,7 +185,7 @@ class OraclePerception:
     def __init__(self, min_pixels: int = 4):
         self.min_pixels = min_pixels
 
-    def perceive(self, observation: dict) -> Percept:
+    def perceive(self, observation: dict, horizon: float | None = None) -> Percept:
         if "instance" not in observation:
             raise ValueError("OraclePerception needs oracle observations (depth, instance, "
                              "instance_classes); the agent must declare access='oracle'")

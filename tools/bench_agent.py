@@ -16,6 +16,8 @@ import time
 
 import numpy as np
 
+HORIZON = 30.0  # camera tilt handed to the metric cues (it changes their values, not their cost)
+
 
 def _timed(fn, *args):
     t, c = time.perf_counter(), time.process_time()
@@ -54,9 +56,11 @@ def bench_perception(models: str, size: int = 300, frames: int = 40,
     imgs, env_step = _frames(size, frames, scene)
     parts = {k: ([], []) for k in ("depth", "proposals", "grounding", "total")}
     for i, rgb in enumerate(imgs):
-        _, dw, dc = _timed(perception.depth_model.predict, rgb)
+        (depth, _), dw, dc = _timed(perception.depth_model.predict, rgb)
         props, pw, pc = _timed(perception.proposal_model.propose, rgb)
-        _, gw, gc = _timed(perception.concept_model.probabilities, np.asarray(props.features))
+        # grounding includes the metric cues of a model trained with them
+        _, gw, gc = _timed(perception.ground, np.asarray(props.masks),
+                           np.asarray(props.features), depth, HORIZON)
         if i < 3:
             continue  # warm-up
         for k, (w, c) in (("depth", (dw, dc)), ("proposals", (pw, pc)), ("grounding", (gw, gc)),

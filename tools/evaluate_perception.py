@@ -50,11 +50,15 @@ def grounding_metrics(models: Path, args, out: Path, notes: list) -> dict:
     from ecl_agent.proposals import ProposalModel
     cm = ConceptModel.load(concepts, probability_mode=getattr(args, "probabilities", None))
     learnable = learnable_classes(cm, args.data, notes)
+    depth_model = None
+    if cm.metric_cues:  # its cues come from the ECL agent's depth: the models' depth/
+        from ecl_agent.depth import DepthModel
+        depth_model = DepthModel.load(models / "depth")
     results = ge.evaluate_grounding(
         args.data, args.split, ProposalModel.load(models / "proposals"),
         cm, max_frames=args.max_frames,
         min_area=args.min_area if args.min_area is not None else ge.MIN_AREA,
-        progress=not args.json, learnable=learnable)
+        progress=not args.json, learnable=learnable, depth_model=depth_model)
     md = []
     for mode, (summary, tally) in results.items():
         ge.plot_confusion(tally, out / f"confusion_{mode}.png", f"grounding ({mode} proposals)")

@@ -95,11 +95,13 @@ def run_all(args) -> dict:
                                        "--steps", str(steps["depth_supervised"])]),
         ("proposals", "proposals", ["--data", str(data), "--out", str(out / "proposals"),
                                     "--steps", str(steps["proposals"])]),
-        # the best-measured recipe (ecl_agent.concept_propagation); `ecl train concepts`
-        # alone keeps the paper's as its default
+        # the best-measured recipe (ecl_agent.concept_propagation), with metric cues from
+        # the self-supervised depth just trained; `ecl train concepts` alone keeps the
+        # paper's recipe as its default
         ("concepts", "concepts", ["--recipe", "propagated", "--data", str(data),
                                   "--out", str(out / "concepts"),
                                   "--proposals-dir", str(out / "proposals"),
+                                  "--depth-dir", str(out / "depth"),
                                   "--steps", str(steps["concepts"])]),
         ("prior", "prior", ["--data", str(data), "--models", str(out), "--trajectories", "30"]),
     ]

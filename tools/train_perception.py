@@ -107,6 +107,9 @@ def add_concepts_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParse
                    help="pool anchors over the demonstrations of one scene (same ids)")
     g.add_argument("--holdout-scenes", action=argparse.BooleanOptionalAction, default=None,
                    help="hold out whole scenes for calibration (default on)")
+    g.add_argument("--depth-dir", default=None,
+                   help="trained depth run: features carry metric cues (size, height) from "
+                        "its predicted depth; the agent must then use that depth too")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     _add_seed_and_progress(p, "random seed")
     return p
@@ -131,7 +134,8 @@ def run_propagated(args) -> dict:
         self_train_steps=args.self_train_steps,
         self_train_threshold=pick("self_train_threshold"),
         language_model=args.language_model, openings=pick("openings"),
-        share_scenes=args.share_scenes, holdout_scenes=pick("holdout_scenes"))
+        share_scenes=args.share_scenes, holdout_scenes=pick("holdout_scenes"),
+        depth_dir=args.depth_dir)
 
 
 def run_concepts(args) -> dict:
@@ -140,6 +144,8 @@ def run_concepts(args) -> dict:
     torch.set_num_threads(getattr(args, "threads", None) or 1)
     if getattr(args, "recipe", "paper") == "propagated":
         return run_propagated(args)
+    if getattr(args, "depth_dir", None):
+        raise SystemExit("--depth-dir (metric cues) needs --recipe propagated")
     if getattr(args, "batch_size", None) is None:
         args.batch_size = 32
     if getattr(args, "steps", None) is None:

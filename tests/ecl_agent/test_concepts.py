@@ -374,12 +374,25 @@ def test_openings_pseudo_label_only_openable_words(tmp_path):
     assert cc.ConceptModel.load(tmp_path).config["openings"] is True
 
 
-def test_train_propagated_leaves_a_finished_run_alone(tmp_path):
-    classes = vocabulary()[:3]
-    _, cache, anchors = instance_cache(classes, n_traj=4)
+def finished_run(out) -> dict:
+    """Train a tiny propagated run into ``out``; returns its keyword arguments."""
+    _, cache, anchors = instance_cache(vocabulary()[:3], n_traj=4)
     kw = dict(proposals_dir=None, variant="learned", steps=5, batch_size=8, progress=False,
               holdout=0.0, cache=cache, anchors=anchors)
-    cp.train_propagated(None, tmp_path, **kw)
+    cp.train_propagated(None, out, **kw)
+    return kw
+
+
+def test_train_propagated_leaves_a_finished_run_alone(tmp_path):
+    kw = finished_run(tmp_path)
     before = (tmp_path / "concepts.pt").stat().st_mtime_ns
     again = cp.train_propagated(None, tmp_path, **kw)
     assert again["resumed_from"] == 5 and (tmp_path / "concepts.pt").stat().st_mtime_ns == before
+
+
+def test_a_finished_run_without_cues_is_not_taken_for_one_with(tmp_path):
+    kw = finished_run(tmp_path)
+    assert not cc.ConceptModel.load(tmp_path).metric_cues
+    again = cp.train_propagated(None, tmp_path, depth_dir="runs/models/depth", **kw)
+    assert "resumed_from" not in again
+    assert cc.ConceptModel.load(tmp_path).metric_cues

@@ -126,8 +126,8 @@ class Misreading(OraclePerception):
         super().__init__()
         self.misread = misread
 
-    def perceive(self, observation):
-        p = super().perceive(observation)
+    def perceive(self, observation, horizon=None):
+        p = super().perceive(observation, horizon)
         for seen, read in self.misread.items():
             rows = p.probs[:, CLASS_INDEX[seen]] > 0.5
             p.probs[rows] = 0.0
@@ -151,6 +151,8 @@ def run_oracle(scene: str, seed: int, task: dict, read_as: dict | None = None,
                      expert["steps"], expert["goal_total"])
         parser = ProgramOf()
         parser.task = read_as or task
+        if hasattr(perception, "attach"):  # a double that reads the simulator's state
+            perception.attach(env)
         agent = ECLAgent(parser, perception or OraclePerception(), access="oracle",
                          name="ecl-oracle")
         return run_episode(env, agent, ep)
@@ -249,3 +251,55 @@ def test_a_failed_pickup_rejects_the_false_detection_and_the_search_goes_on():
     failed = [a for a in rec["actions"] if a["action"] == "PickupObject" and not a["success"]]
     assert [a["target_class"] for a in failed] == ["Toaster"]
     assert rec["success"], rec["agent_events"]
+
+
+class UnrecognisedIn(OraclePerception):
+    """Oracle perception that barely recognises objects of class ``cls`` lying in a
+    receptacle of class ``recep`` (probability ``p``, the rest on ``read``): a learned
+    perception's small object out of its usual context. Reads the simulator's state."""
+
+    def __init__(self, cls: str, recep: str, read: str = "Cup", p: float = 0.05):
+        super().__init__()
+        self.cls, self.recep, self.read, self.p = cls, recep, read, p
+
+    def attach(self, env):
+        self.env = env
+
+    def perceive(self, observation, horizon=None):
+        out = super().perceive(observation, horizon)
+        states = self.env.sim.states
+        inside = any(s.cls == self.cls and s.parent is not None
+                     and states[s.parent].cls == self.recep for s in states.values())
+        if inside:
+            rows = out.probs[:, CLASS_INDEX[self.cls]] > 0.5
+            out.probs[rows] = 0.0
+            out.probs[rows, CLASS_INDEX[self.cls]] = self.p
+            out.probs[rows, CLASS_INDEX[self.read]] = 1.0 - self.p
+        return out
+
+
+def test_an_object_put_in_the_fridge_is_taken_back_where_it_was_put():
+    """Once in the fridge, the bread reads as a cup (bread 5 %): the executor takes back
+    the object-sized proposal lying where it put the bread, likeliest bread first (until
+    this rule, cooling ended in target_not_found)."""
+    task = _task("pick_cool_then_place_in_recep", "Bread", "CounterTop")
+    rec = run_oracle("kitchen_0012_p1", 277126970, task,
+                     perception=UnrecognisedIn("Bread", "Fridge"))
+    picked = [a["target_class"] for a in rec["actions"]
+              if a["action"] == "PickupObject" and a["success"]]
+    assert picked == ["Bread", "Bread"], rec["agent_events"]
+    assert rec["success"], rec["agent_events"]
+
+
+def test_an_interaction_mask_is_its_largest_part():
+    """A thin knife's mask with a sliver of the counter's edge strayed into it: only the
+    knife part is acted on (the simulator acts on the instance a mask overlaps most)."""
+    from ecl_agent.executor import main_part
+    mask = np.zeros((20, 20), bool)
+    mask[5:8, 3:15] = True                    # the knife
+    mask[15, :] = True                        # a stray sliver, apart from it
+    part = main_part(mask)
+    assert part.sum() == 36 and not part[15].any()
+    single = np.zeros((4, 4), bool)
+    single[1, 1] = True
+    assert (main_part(single) == single).all() and not main_part(np.zeros((3, 3), bool)).any()

@@ -17,11 +17,12 @@ KEYS = ("grounding_acc", "grounding_acc_small", "grounding_acc_large", "depth_ab
 
 
 def commit_frames(split_dir, traj_data: dict, frames) -> None:
-    """Write and commit one trajectory of (rgb, instance) frames, depth 1 m, poses 0."""
+    """Write and commit one trajectory of (rgb, instance) frames, depth 1 m, poses and
+    odometry 0."""
     tmp, entry = ds.write_trajectory(
         split_dir, traj_data,
         [(rgb, np.ones((64, 64), np.float32), inst) for rgb, inst in frames],
-        {"pose": [[0, 0, 0, 0]] * len(frames)})
+        {"pose": [[0, 0, 0, 0]] * len(frames), "odometry": [[0, 0, 0, 0]] * len(frames)})
     ds.commit_trajectory(tmp, entry)
 
 
@@ -135,3 +136,39 @@ def test_propagated_recipe_end_to_end_through_the_cli(tmp_path, tiny_models, cap
     result = json.loads(capsys.readouterr().out)
     assert result["concepts"] == str(out) and "precision" in result
     assert set(result["precision"]) == {"0", "0.5", "0.8"}
+
+
+def test_metric_cue_concepts_train_and_evaluate_through_the_cli(tmp_path, tiny_models, capsys):
+    """--depth-dir: the concept features carry metric cues from that depth model; the
+    model says so, and evaluate-perception computes them with the models' depth/."""
+    from ecl_agent import checkpoint
+    from ecl_agent import concepts as cc
+    from ecl_agent.depth_net import DepthNet
+    from tests.ecl_agent.test_depth import TINY, TINY_NET
+    from tools import train_perception
+    checkpoint.save(tiny_models / "depth" / "depth.pt",
+                    {"model": DepthNet(TINY_NET).state_dict(), "config": TINY.to_dict(),
+                     "step": 0})
+    data = tmp_path / "data"
+    write_demos(data)
+    write_split(data)
+    out = tiny_models / "concepts"
+    assert train_perception.main([
+        "concepts", "--recipe", "propagated", "--variant", "learned", "--data", str(data),
+        "--proposals-dir", str(tiny_models / "proposals"), "--depth-dir",
+        str(tiny_models / "depth"), "--out", str(out), "--steps", "4", "--self-train", "0",
+        "--batch-size", "8", "--holdout", "0", "--no-progress"]) == 0
+    capsys.readouterr()
+    model = cc.ConceptModel.load(out)
+    assert model.metric_cues and model.config["depth_dir"] == str(tiny_models / "depth")
+    cached = list((tiny_models / "proposals" / "feature_cache").glob("instances_train_*.pt"))
+    feats = checkpoint.load(cached[0])["model"]["features"].float().numpy()
+    from ecl_agent.metric_cues import read_cues
+    assert np.abs(read_cues(feats)).sum(1).min() > 0       # every view carries its cues
+    assert evaluate_perception.main(["--models", str(tiny_models), "--data", str(data),
+                                     "--json", "--out", str(tmp_path / "eval")]) == 0
+    assert json.loads(capsys.readouterr().out)["grounding_acc"] is not None
+    with pytest.raises(SystemExit, match="propagated"):
+        train_perception.main(["concepts", "--data", str(data), "--proposals-dir",
+                               str(tiny_models / "proposals"), "--depth-dir",
+                               str(tiny_models / "depth"), "--out", str(tmp_path / "x")])
