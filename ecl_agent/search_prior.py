@@ -158,7 +158,7 @@ def prior_from_demonstrations(data_root, perception, split: str = "train",
             f = frames.frame(t, i)
             obs = {"rgb": f["rgb"].numpy(), "depth": f["depth"].numpy(),
                    "instance": f["instance"].numpy(), "instance_classes": classes}
-            p = perception.perceive(obs)
+            p = perception.perceive(obs, horizon=tracker.pose[3])
             smap.update(tracker.camera_pose(), p.depth, p.segments(), p.probs, p.sigma)
         prior.add(np.stack([smap.class_prob(c) for c in range(len(CLASSES))]), smap.grid)
         if bar is not None:

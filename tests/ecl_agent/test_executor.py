@@ -303,3 +303,49 @@ def test_an_interaction_mask_is_its_largest_part():
     single = np.zeros((4, 4), bool)
     single[1, 1] = True
     assert (main_part(single) == single).all() and not main_part(np.zeros((3, 3), bool)).any()
+
+
+def test_weakly_mapped_targets_are_checked_up_close_one_by_one():
+    """check_weak walks up to each instance mapped only weakly as the target (nearest
+    first) and stops at the first one that is the target up close; those that are not
+    are given up, and instances above the weak threshold only are considered."""
+    from ecl_agent import executor as ex
+
+    class Map:
+        def __init__(self, insts):
+            self.insts = insts
+
+        def instances(self, cls, min_prob=0.5):
+            return [i for i in self.insts if i["score"] >= min_prob]
+
+    class World:
+        pose = (0.0, 0.0, 0.0, 30.0)
+
+    def inst(x, score):
+        return {"centroid": (x, 0.0, 0.9), "bbox": (x - .05, -.05, .85, x + .05, .05, .95),
+                "score": score, "cells": np.zeros((1, 2), int)}
+
+    world = World()
+    world.map = Map([inst(1.0, 0.3), inst(2.0, 0.3), inst(3.0, 0.1)])
+    e = ex.Executor(world=world, program=[])
+    visited = []
+
+    def approach(i, close=False, head_on=False):
+        visited.append(i["centroid"][0])
+        yield from ()
+        return True
+    e.approach = approach
+    def result(gen):
+        try:
+            while True:
+                next(gen)
+        except StopIteration as stop:
+            return stop.value
+
+    e.visible = lambda cls, avoid=False, inside=None: visited[-1:] == [2.0]
+    assert result(e.check_weak("Mug", False)) is True and visited == [1.0, 2.0]
+    assert [g[0] for g in e.gone] == [1.0]                 # the first one was not a mug
+    visited.clear()
+    e.visible = lambda *a, **k: False
+    assert result(e.check_weak("Mug", False)) is False
+    assert visited == [2.0]                                # 3.0 is below the weak threshold

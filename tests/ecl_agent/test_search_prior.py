@@ -47,3 +47,33 @@ def test_prior_samples_where_the_class_was_and_round_trips(tmp_path):
     (tmp_path / "search_prior.npz").write_bytes(b"junk")
     with pytest.raises(ValueError, match="search_prior.npz"):
         SearchPrior.load(tmp_path)
+
+
+class _TiltChecked:
+    """Oracle perception that, like a concept model trained with metric cues, needs the
+    camera tilt; records the tilts it was given."""
+
+    def __init__(self):
+        from ecl_agent.perception import OraclePerception
+        self.oracle = OraclePerception()
+        self.tilts = []
+
+    def perceive(self, observation, horizon=None):
+        if horizon is None:
+            raise ValueError("no horizon")
+        self.tilts.append(horizon)
+        return self.oracle.perceive(observation, horizon)
+
+
+def test_prior_from_demonstrations_maps_them_with_the_camera_tilt(tmp_path):
+    from ecl_agent.search_prior import prior_from_demonstrations
+    from ecl_sim import dataset as ds
+    from ecl_sim.generate import generate
+    generate("train", 1, tmp_path, workers=0, width=64, height=64, progress=False)
+    perception = _TiltChecked()
+    prior = prior_from_demonstrations(tmp_path, perception, max_trajectories=1, stride=1,
+                                      progress=False)
+    td = ds.load_trajectory(ds.trajectory_dirs(tmp_path, "train")[0], verify=False)
+    assert prior.count == 1
+    assert perception.tilts == [p[3] for p in td["poses"]["pose"]]
+    assert prior.maps.sum() > 0
