@@ -396,3 +396,39 @@ def test_a_finished_run_without_cues_is_not_taken_for_one_with(tmp_path):
     again = cp.train_propagated(None, tmp_path, depth_dir="runs/models/depth", **kw)
     assert "resumed_from" not in again
     assert cc.ConceptModel.load(tmp_path).metric_cues
+
+
+class _Oracle:
+    """Proposal-model double: instance masks with features from the frame's pixels;
+    raises after ``stop_after`` frames (a killed extraction)."""
+
+    def __init__(self, stop_after=None):
+        self.calls, self.stop_after = 0, stop_after
+
+    def oracle(self, rgb, inst):
+        self.calls += 1
+        if self.stop_after is not None and self.calls > self.stop_after:
+            raise KeyboardInterrupt
+        ids = [i for i in np.unique(inst) if i > 0]
+        masks = np.stack([inst == i for i in ids])
+        feats = np.stack([np.resize(rgb[m].mean(0), cc.FEATURE_DIM) for m in masks])
+        return Proposals(masks, np.ones(len(ids), np.float32), feats.astype(np.float32))
+
+
+def test_instance_extraction_resumes_where_it_stopped(tmp_path):
+    from tests.tools.test_evaluate_perception import write_split
+    write_split(tmp_path / "data", split="train", n_traj=5, n_frames=2)
+    full = cp.extract_instances(tmp_path / "data", "train", _Oracle(), progress=False)
+    partial = tmp_path / "part.pt"
+    with pytest.raises(KeyboardInterrupt):                 # stopped in trajectory 4
+        cp.extract_instances(tmp_path / "data", "train", _Oracle(stop_after=7),
+                             progress=False, partial=partial, save_every=2)
+    assert partial.exists()
+    rest = _Oracle()
+    resumed = cp.extract_instances(tmp_path / "data", "train", rest, progress=False,
+                                   partial=partial, save_every=2)
+    assert rest.calls == 2 * 5 - 2 * 2                     # trajectories 0-1 not redone
+    assert resumed["dirs"] == full["dirs"]
+    for k in ("features", "traj", "frame", "instance", "area"):
+        assert torch.equal(resumed[k], full[k]), k
+    assert full["traj"].tolist()[:1] == [0] and full["traj"].max() == 4
