@@ -246,7 +246,7 @@ def _trajectory_instances(traj_dir, t: int, proposal_model, stride: int,
         feats = o.features
         if depth_model is not None:
             depth, _ = depth_model.predict(f["rgb"])
-            feats = mc.with_cues(feats, mc.mask_cues(o.masks, depth, frame_horizon(td, i)))
+            feats = mc.add_cues(feats, o.masks, depth, frame_horizon(td, i))
         rec["features"].append(torch.from_numpy(feats).half())
         rec["frame"] += [i] * len(o)
         rec["instance"] += [int(k) for k in ids[ids > 0]]

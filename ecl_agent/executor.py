@@ -52,7 +52,6 @@ import numpy as np
 from scipy import ndimage
 
 from ecl_agent import navigation
-from ecl_agent.perception import CLASS_INDEX
 from ecl_sim.actions import HORIZON_MAX, HORIZON_MIN, INTERACT_DISTANCE, LOOK_STEP, MOVE_STEP
 from ecl_sim.camera import CAMERA_HEIGHT
 from ecl_sim.catalog import CATALOG
@@ -786,19 +785,15 @@ class Executor:
         put there even when grounding does not recognise it there (a learned perception's
         small objects); a ``cls`` with zero probability is never taken."""
         p = self.world.percept
-        area = p.masks.reshape(len(p.masks), -1).mean(1) if len(p.masks) else []
         out = []
-        for k in range(len(p.masks)):
-            prob = float(p.probs[k, CLASS_INDEX[cls]])
-            if prob < PUT_THERE_MIN_PROB or area[k] > PUT_THERE_MAX_AREA:
+        for c in p.candidates(cls, max_distance=REACH, min_ratio=0.0,
+                              min_prob=PUT_THERE_MIN_PROB):
+            if p.masks[c[0]].mean() > PUT_THERE_MAX_AREA:
                 continue
-            xyz = self._point(k)
-            if xyz is None or not _in_box(xyz, box, 0.1) or self._rejected_at(xyz, cls):
-                continue
-            dist = p.distance(k)
-            if dist <= REACH:
-                out.append((k, prob, dist))
-        return sorted(out, key=lambda t: (-t[1], t[2]))
+            xyz = self._point(c[0])
+            if xyz is not None and _in_box(xyz, box, 0.1) and not self._rejected_at(xyz, cls):
+                out.append(c)
+        return out
 
     def _nearest_mapped(self, cls: str, xy, within: tuple | None = None) -> dict | None:
         """The mapped instance of ``cls`` whose centroid is nearest ``xy`` (in the plane),

@@ -310,8 +310,8 @@ def evaluate_grounding(data, split, proposal_model, concept_model, *, max_frames
             props = (proposal_model.oracle(f["rgb"], f["instance"]) if mode == "oracle"
                      else proposal_model(f["rgb"]))
             if cues and len(props):
-                props = replace(props, features=mc.with_cues(
-                    props.features, mc.mask_cues(props.masks, depth, frame_horizon(metas[t], i))))
+                props = replace(props, features=mc.add_cues(
+                    props.features, props.masks, depth, frame_horizon(metas[t], i)))
             idx, prob = concept_model.ground(props)
             score_frame(tallies[mode], gt_masks, gt_classes, props.masks,
                         [concept_model.classes[k] for k in idx], prob, min_area)

@@ -18,6 +18,8 @@ Example:
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 import torch
 
@@ -32,7 +34,6 @@ SIZE_FLOOR = 0.02         # metres added before the log of an extent
 # (name, offset, scale): cue = (raw - offset) / scale, about unit range
 CUES = (("z_low", 1.0, 1.0), ("z_high", 1.0, 1.0), ("log_width", -1.5, 1.5),
         ("log_height", -1.5, 1.5), ("log_depth_extent", -1.5, 1.5), ("log_range", 0.5, 1.0))
-_BASIS: dict = {}  # the cue basis and per-size pixel rays, built once
 
 
 def _lattice_pixels(masks: np.ndarray, stride: int) -> tuple[np.ndarray, ...]:
@@ -63,8 +64,7 @@ def _cues_of(p: np.ndarray, camera_z: float) -> list[float]:
             np.log(hi[0] - lo[0] + SIZE_FLOOR), np.log(mid[3])]
 
 
-def mask_cues(masks: np.ndarray, depth: np.ndarray, horizon_deg: float,
-              camera_height: float | None = None) -> np.ndarray:
+def mask_cues(masks: np.ndarray, depth: np.ndarray, horizon_deg: float) -> np.ndarray:
     """float32 [N, CUE_DIM]: per mask (bool [N, H, W]) and a depth map (float [H, W] m,
     0 or non-finite = no reading) seen at camera tilt ``horizon_deg``: the 10th and
     90th percentile heights above the floor, the logs of the 10th-90th percentile spans
@@ -77,8 +77,7 @@ def mask_cues(masks: np.ndarray, depth: np.ndarray, horizon_deg: float,
     if masks.ndim != 3 or masks.shape[1:] != depth.shape:
         raise ValueError(f"masks: expected [N, {depth.shape[0]}, {depth.shape[1]}] like depth, "
                          f"got {masks.shape}")
-    height = CAMERA_HEIGHT if camera_height is None else float(camera_height)
-    T = camera_to_world(CameraPose(0.0, 0.0, 0.0, float(horizon_deg), height))
+    T = camera_to_world(CameraPose(0.0, 0.0, 0.0, float(horizon_deg), CAMERA_HEIGHT))
     k, ys, xs = _lattice_pixels(masks, max(1, min(depth.shape) // WORK_SIZE))
     d = depth[ys, xs]
     ok = np.isfinite(d) & (d > 0)
@@ -95,26 +94,23 @@ def mask_cues(masks: np.ndarray, depth: np.ndarray, horizon_deg: float,
     return out
 
 
+@lru_cache(maxsize=4)
 def _rays(h: int, w: int) -> np.ndarray:
-    key = ("rays", h, w)
-    if key not in _BASIS:
-        _BASIS[key] = pixel_rays(w, h).astype(np.float32)
-    return _BASIS[key]
+    return pixel_rays(w, h).astype(np.float32)
 
 
+@lru_cache(maxsize=1)
 def cue_basis() -> np.ndarray:
     """float32 [CUE_DIM, 1024]: orthonormal directions orthogonal to the rows of the
-    proposal descriptor's lift (fixed: seeded)."""
-    if "b" not in _BASIS:
-        from ecl_agent import proposal_net as pn
-        widths = pn.ENCODER_WIDTHS + (pn.DECODER_WIDTHS[-1],)
-        lift = pn.orthonormal_lift(pn.descriptor_dim(widths), pn.FEATURE_DIM).double()
-        g = torch.Generator().manual_seed(1)
-        r = torch.randn(CUE_DIM, pn.FEATURE_DIM, generator=g, dtype=torch.float64)
-        r = r - (r @ lift.T) @ lift
-        q, _ = torch.linalg.qr(r.T)
-        _BASIS["b"] = q.T.float().numpy()
-    return _BASIS["b"]
+    proposal descriptor's lift (fixed: seeded; built once)."""
+    from ecl_agent import proposal_net as pn
+    widths = pn.ENCODER_WIDTHS + (pn.DECODER_WIDTHS[-1],)
+    lift = pn.orthonormal_lift(pn.descriptor_dim(widths), pn.FEATURE_DIM).double()
+    g = torch.Generator().manual_seed(1)
+    r = torch.randn(CUE_DIM, pn.FEATURE_DIM, generator=g, dtype=torch.float64)
+    r = r - (r @ lift.T) @ lift
+    q, _ = torch.linalg.qr(r.T)
+    return q.T.float().numpy()
 
 
 def with_cues(features: np.ndarray, cues: np.ndarray) -> np.ndarray:
@@ -128,6 +124,13 @@ def with_cues(features: np.ndarray, cues: np.ndarray) -> np.ndarray:
     f = features.astype(np.float32)
     f = f - (f @ b.T) @ b + cues @ b
     return f.astype(features.dtype)
+
+
+def add_cues(features: np.ndarray, masks: np.ndarray, depth: np.ndarray,
+             horizon_deg: float) -> np.ndarray:
+    """``features`` [N, 1024] of the proposals ``masks`` with their :func:`mask_cues`
+    written in (:func:`with_cues`)."""
+    return with_cues(features, mask_cues(masks, depth, horizon_deg))
 
 
 def read_cues(features: np.ndarray) -> np.ndarray:

@@ -173,7 +173,7 @@ class LearnedPerception:
             if horizon is None:
                 raise ValueError("this concept model needs metric cues: pass the camera "
                                  "horizon to perceive()")
-            features = mc.with_cues(features, mc.mask_cues(masks, depth, horizon))
+            features = mc.add_cues(features, masks, depth, horizon)
         probs = self.concept_model.probabilities(features)
         return _resample_probs(np.asarray(probs), list(self.concept_model.classes)
                                ).astype(np.float32)
