@@ -17,7 +17,7 @@ import numpy as np
 from ecl_agent import navigation
 from ecl_agent.container_prior import ContainerPrior
 from ecl_agent.executor import Executor, Unreachable
-from ecl_agent.perception import CLASSES, held_region
+from ecl_agent.perception import CLASSES, held_proposal, held_region
 from ecl_agent.pose import PoseTracker
 from ecl_agent.search_prior import frontier_goal
 from ecl_agent.semantic_map import MapConfig, SemanticMap
@@ -32,13 +32,14 @@ CHANGES_WHAT = ("SliceObject",)  # actions after which the target is another cla
 class ECLAgent:
     def __init__(self, parser, perception, access: str = "sensors", prior=None,
                  fusion: str = "bayes", name: str = "ecl", seed: int = 0,
-                 containers: ContainerPrior | None = None):
+                 containers: ContainerPrior | None = None, floor_ratio: float = 1.0):
         self.parser = parser
         self.container_prior = containers or ContainerPrior()
         self.perception = perception
         self.access = access
         self.prior = prior
         self.fusion = fusion
+        self.floor_ratio = floor_ratio  # the map's obstacle rule (see MapConfig)
         self.name = name
         self.seed = seed
         self._episode = 0
@@ -46,7 +47,8 @@ class ECLAgent:
     # --- protocol ----------------------------------------------------------------------
     def reset(self, start: EpisodeStart) -> None:
         self.tracker = PoseTracker(horizon_deg=start.horizon)
-        self.map = SemanticMap(len(CLASSES), MapConfig(fusion=self.fusion), class_names=CLASSES)
+        self.map = SemanticMap(len(CLASSES), MapConfig(fusion=self.fusion,
+                                                          floor_ratio=self.floor_ratio), class_names=CLASSES)
         self.rays = pixel_rays(start.width, start.height, start.fov_deg)
         self.hand_uv = hand_pixel(start.width, start.height, start.fov_deg)
         self.percept = None
@@ -93,10 +95,15 @@ class ECLAgent:
         return action
 
     def _held_silhouette(self, p) -> np.ndarray:
-        """The held object's pixels in this frame. It rides at a fixed offset from the
-        camera, so its silhouette depends on the camera tilt only: one seen before at
-        this tilt stands in when this frame's near surfaces cannot be told apart."""
+        """The held object's pixels in this frame: what lies nearer than ``HELD_RANGE``
+        at the hand pixel, or, when the depth sees nothing near there (a self-supervised
+        depth reads an object moving with the camera far away), the proposal over the
+        hand pixel. It rides at a fixed offset from the camera, so its silhouette depends
+        on the camera tilt only: one seen before at this tilt stands in when this frame's
+        near surfaces cannot be told apart."""
         region = held_region(p.ranges(), p.ranges() < HELD_RANGE, self.hand_uv)
+        if region is not None and not region.any():  # the depth does not see it near
+            region = held_proposal(p.masks, self.hand_uv)
         horizon = round(self.pose[3])
         if region is not None:
             self.silhouettes[horizon] = region

@@ -13,11 +13,22 @@ Supervised (``supervised=True``, "ECL w. depth"): the dataset's depth supervises
 ``|log d - log d_gt|`` under the same Laplace NLL ``e * exp(-s) + s``.
 
 What ``sigma`` is (:meth:`DepthModel.predict`): a per-pixel depth uncertainty in
-metres. Supervised, ``s`` is the Laplace scale of the log-depth error, so sigma =
-``depth * exp(s)`` (first-order: d(depth) = depth * d(log depth)). Self-supervised, ``s``
-is the scale of the photometric residual (intensity units), propagated to depth to
-first order through the image gradient and the MoveAhead parallax
-(:func:`photometric_to_depth_sigma`): ``d^2 exp(s) / (f b (|grad I| + 0.01))``.
+metres, from one of two sources (``SIGMA_SOURCES``):
+
+* ``"head"``, the network's uncertainty head. Supervised, ``s`` is the Laplace scale of
+  the log-depth error, so sigma = ``depth * exp(s)`` (first order: d(depth) = depth *
+  d(log depth)). Self-supervised, ``s`` is the scale of the photometric residual
+  (intensity units), propagated to depth to first order through the image gradient
+  and the MoveAhead parallax (:func:`photometric_to_depth_sigma`):
+  ``d^2 exp(s) / (f b (|grad I| + 0.01))``.
+* ``"scales"``, the disagreement of the network's own scales
+  (:func:`scale_disagreement`): how far the depths of the coarser output heads lie from
+  the finest one's. It needs no labels and no extra inference.
+
+The self-supervised head learns where the photometric residual is noisy, which is not
+where the depth is wrong: on flat-shaded walls and doors the residual is small whatever
+the depth. So self-supervised models default to ``"scales"`` and supervised ones to
+``"head"`` (:func:`default_sigma`); ``evaluate_depth`` reports how both rank the error.
 
 The network works at ``DepthConfig.height x width`` (128 x 128 by default);
 :class:`DepthModel` resizes any input to it and resizes depth and sigma back.
@@ -44,6 +55,8 @@ from ecl_agent.photometric import (edge_aware_smoothness, min_reprojection,
 from ecl_agent.warping import inverse_warp
 
 CHECKPOINT = "depth"  # the run directory holds depth.pt
+SIGMA_SOURCES = ("scales", "head")
+SIGMA_FLOOR = 0.01  # of the depth: the least uncertainty a "scales" sigma carries
 MAX_EVAL_DEPTH = 10.0  # metres; pixels beyond are left out of the metrics
 
 
@@ -378,16 +391,39 @@ def photometric_to_depth_sigma(depth: torch.Tensor, log_sigma: torch.Tensor,
     return depth * depth * torch.exp(log_sigma) / (f * MOVE_STEP * grad)
 
 
+def scale_disagreement(disps: list[torch.Tensor], size: tuple[int, int]) -> torch.Tensor:
+    """Depth uncertainty (m) [B, 1, *size] from a network's multi-scale disparities
+    (finest first, each [B, 1, h, w]): the summed distance of every coarser head's depth
+    from the finest head's, all upsampled to ``size``, plus ``SIGMA_FLOOR`` of the depth.
+    The heads agree where the image pins the depth down and drift apart where only the
+    smoothness prior fills it in."""
+    if len(disps) < 2:
+        raise ValueError("scale_disagreement: needs at least two scales")
+    depths = [F.interpolate(disp_to_depth(d), size=size, mode="bilinear", align_corners=False)
+              for d in disps]
+    spread = sum((depths[0] - d).abs() for d in depths[1:])
+    return spread + SIGMA_FLOOR * depths[0]
+
+
+def default_sigma(cfg: DepthConfig) -> str:
+    """The sigma source a model of ``cfg`` uses unless told (see the module docstring)."""
+    return "head" if cfg.supervised else "scales"
+
+
 class DepthModel:
     """A trained depth network behind a numpy interface (any input size).
+
+    ``sigma`` picks the uncertainty source (:data:`SIGMA_SOURCES`; default
+    :func:`default_sigma`).
 
     >>> model = DepthModel.load("runs/models/depth")          # doctest: +SKIP
     >>> depth, sigma = model.predict(rgb)  # uint8 [H, W, 3] -> float32 [H, W] m, [H, W] m
     """
 
-    def __init__(self, net: DepthNet, cfg: DepthConfig):
+    def __init__(self, net: DepthNet, cfg: DepthConfig, sigma: str | None = None):
         self.net = net.eval()
         self.cfg = cfg
+        self.sigma = _check_sigma(sigma if sigma is not None else default_sigma(cfg))
 
     @classmethod
     def load(cls, run_dir: str | Path) -> "DepthModel":
@@ -403,8 +439,11 @@ class DepthModel:
         return cls(net, cfg)
 
     @torch.no_grad()
-    def predict_batch(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``rgb`` uint8 [B, H, W, 3] -> (depth float32 [B, H, W] m, sigma float32 [B, H, W] m)."""
+    def predict_batch(self, rgb: np.ndarray, sigma: str | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
+        """``rgb`` uint8 [B, H, W, 3] -> (depth float32 [B, H, W] m, sigma float32 [B, H, W] m);
+        ``sigma`` overrides the model's uncertainty source for this call."""
+        source = _check_sigma(sigma if sigma is not None else self.sigma)
         rgb = np.asarray(rgb)
         if rgb.ndim != 4 or rgb.shape[-1] != 3 or rgb.dtype != np.uint8:
             raise ValueError(f"rgb: expected uint8 [B, H, W, 3], got {rgb.dtype} {rgb.shape}")
@@ -416,10 +455,13 @@ class DepthModel:
         out = self.net(x)
         depth = disp_to_depth(out["disp"][0])
         depth = F.interpolate(depth, size=x.shape[-2:], mode="bilinear", align_corners=False)
-        log_sigma = F.interpolate(out["log_sigma"][0], size=x.shape[-2:], mode="bilinear",
-                                  align_corners=False)
-        sigma = (depth * torch.exp(log_sigma) if self.cfg.supervised
-                 else photometric_to_depth_sigma(depth, log_sigma, x))
+        if source == "scales":
+            sigma = scale_disagreement(out["disp"], x.shape[-2:])
+        else:
+            log_sigma = F.interpolate(out["log_sigma"][0], size=x.shape[-2:], mode="bilinear",
+                                      align_corners=False)
+            sigma = (depth * torch.exp(log_sigma) if self.cfg.supervised
+                     else photometric_to_depth_sigma(depth, log_sigma, x))
         maps = torch.cat([depth, sigma], 1)
         maps = F.interpolate(maps, size=(h, w), mode="bilinear", align_corners=False)
         maps = maps.numpy().astype(np.float32)
@@ -458,6 +500,13 @@ def time_inference(model: DepthModel, height: int = 300, width: int = 300,
 # Metrics
 # --------------------------------------------------------------------------------------
 
+def _check_sigma(source: str) -> str:
+    if source not in SIGMA_SOURCES:
+        raise ValueError(f"sigma: unknown source {source!r}; expected one of "
+                         f"{', '.join(SIGMA_SOURCES)}")
+    return source
+
+
 def depth_metrics(pred, gt, sigma=None, valid=None, max_pixels: int = 200_000, seed: int = 0) -> dict:
     """AbsRel, RMSE (m), delta1 (max(p/g, g/p) < 1.25) over valid pixels, pooled.
 
@@ -494,18 +543,29 @@ def evaluate_depth(model: DepthModel, data_root, split: str = "test_unseen",
                    max_frames: int = 300, batch_size: int = 16) -> dict:
     """:func:`depth_metrics` over up to ``max_frames`` frames of a split (evenly spaced,
     at the dataset's resolution) plus ``sigma_error_spearman_per_frame`` (mean of the
-    per-frame Spearman correlations: ranking within an image only) and ``frames``."""
+    per-frame Spearman correlations: ranking within an image only), ``frames``,
+    ``sigma_source`` (the model's) and ``sigma_error_spearman_by_source`` (every source
+    in :data:`SIGMA_SOURCES`, ranked against the same pixels)."""
     from ecl_sim.torch_dataset import Frames
     frames = Frames(data_root, split, masks=False)
     n = min(max_frames, len(frames))
     pick = np.unique(np.linspace(0, len(frames) - 1, n).round().astype(int))
-    preds, sigmas, gts = [], [], []
+    preds, gts = [], []
+    sigmas: dict[str, list] = {src: [] for src in SIGMA_SOURCES}
     for start in range(0, len(pick), batch_size):
         items = [frames[int(i)] for i in pick[start:start + batch_size]]
-        d, s = model.predict_batch(np.stack([it["rgb"].numpy() for it in items]))
-        preds.append(d), sigmas.append(s), gts.append(np.stack([it["depth"].numpy() for it in items]))
-    pred, sigma, gt = np.concatenate(preds), np.concatenate(sigmas), np.concatenate(gts)
+        rgb = np.stack([it["rgb"].numpy() for it in items])
+        for src in SIGMA_SOURCES:
+            d, s = model.predict_batch(rgb, sigma=src)
+            sigmas[src].append(s)
+        preds.append(d), gts.append(np.stack([it["depth"].numpy() for it in items]))
+    pred, gt = np.concatenate(preds), np.concatenate(gts)
+    by_source = {src: np.concatenate(v) for src, v in sigmas.items()}
+    sigma = by_source[model.sigma]
     out = depth_metrics(pred, gt, sigma)
+    out["sigma_source"] = model.sigma
+    out["sigma_error_spearman_by_source"] = {
+        src: depth_metrics(pred, gt, s)["sigma_error_spearman"] for src, s in by_source.items()}
     per = []
     for p, s, g in zip(pred, sigma, gt):
         keep = (g > 0) & (g <= MAX_EVAL_DEPTH)

@@ -27,6 +27,12 @@ Skills, all deterministic given the world:
   the nearest stretch.
 * weakly mapped targets (probability ``WEAK_INSTANCE_PROB`` up to ``MIN_INSTANCE_PROB``)
   are walked up to and looked at again before closed receptacles are searched.
+* closing in: a target in view from its approach ring but read beyond reach (an
+  estimated depth reads near things too far) is walked up to where it is seen.
+* looking on: an object still not found is looked for up close on the mapped open
+  receptacles that accept it (counters, tables, shelves, basins), nearest first, in
+  stretches of ``SURFACE_STRETCH`` m, before closed ones are opened: seen from afar a
+  small object is too few pixels for grounding.
 * giving up on map instances: one found missing up close (moved, or a false detection)
   or that cannot be reached after ``MAX_MISSES`` tries is forgotten, and the search goes
   on.
@@ -71,6 +77,10 @@ MAX_NAV_STEPS = 120  # per navigation leg
 MAX_SEARCH_LEGS = 12  # exploration legs per GotoLocation before giving up
 MAX_APPROACHES = 12  # walks up to mapped instances per GotoLocation (false ones are given up)
 MAX_LOOK_INSIDE = 10  # doors and drawers opened per episode to search inside
+MAX_LOOK_ON = 8  # open receptacle stretches walked up to per search, to look at up close
+SURFACE_STRETCH = 1.2  # metres: a long counter is looked over in stretches this long
+SURFACES = tuple(c for c, v in CATALOG.items()
+                 if v.receptacle and not v.openable and not v.pickupable)
 SAME_SPOT = 0.5  # metres: an opened part is looked for this close to where it was opened
 MAX_MISSES = 2  # failed approaches after which a mapped instance is given up
 MIN_INSTANCE_PROB = 0.45
@@ -318,6 +328,7 @@ class Executor:
         self.receptacle_xy: dict[str, tuple] = {}  # class -> where it was used last
         self.visited: list[tuple] = []  # exploration goals already reached or tried
         self.searched: list[tuple] = []  # receptacle instances visited to look inside
+        self.surveyed: list[tuple] = []  # (class, open receptacle stretch) looked over
         self.opened: list[tuple] = []  # points of the doors and drawers opened to look
         self.left_open: list[tuple] = []  # (receptacle, part point) the next pickup came out of
         self.gone: list[tuple] = []  # mapped objects found missing up close (moved)
@@ -493,6 +504,8 @@ class Executor:
                 arrived = yield from self.approach(part, close, head_on)
                 if self.visible(cls, avoid_placed):
                     return True
+                if arrived and close and (yield from self.close_in(cls, avoid_placed)):
+                    return True
                 where = tuple(inst["centroid"][:3])
                 if arrived and close and (CATALOG[cls].pickupable
                                           or not self.world.percept.candidates(cls)):
@@ -522,8 +535,20 @@ class Executor:
             return False  # mapped but out of reach: not hidden
         if (yield from self.check_weak(cls, avoid_placed)):
             return True
+        if (yield from self.look_on(cls, avoid_placed)):
+            return True
         found = yield from self.look_inside(cls, avoid_placed)
         return found
+
+    def close_in(self, cls: str, avoid_placed: bool) -> Iterator[dict]:
+        """Walk up to a ``cls`` in view that reads beyond reach from where the map says
+        it is within reach (an estimated depth reads near things too far); returns
+        whether it is in view and reach then."""
+        seen = self._seen_farther(cls, avoid_placed, MIN_ACT_PROB)
+        if seen is None:
+            return False
+        yield from self.approach(seen, close=True)
+        return bool(self.visible(cls, avoid_placed))
 
     def check_weak(self, cls: str, avoid_placed: bool) -> Iterator[dict]:
         """Walk up to the instances the map holds as only weakly ``cls`` (seen small or
@@ -538,6 +563,44 @@ class Executor:
                 return True
             self.gone.append(tuple(inst["centroid"][:3]))
         return False
+
+    def look_on(self, cls: str, avoid_placed: bool = False) -> Iterator[dict]:
+        """Walk up to the mapped open receptacles an object of ``cls`` may lie on
+        (counters, tables, shelves, basins: the catalog's affordances), nearest first,
+        and look over each from up close; returns whether ``cls`` is in view and reach.
+        A small object seen only from afar is a few pixels that grounding misses; up
+        close it fills a proposal of its own."""
+        if not CATALOG[cls].pickupable:
+            return False
+        for _ in range(MAX_LOOK_ON):
+            nxt = self._next_surface(cls)
+            if nxt is None:
+                return False
+            recep, inst = nxt
+            self.surveyed.append((cls, tuple(inst["centroid"][:3])))
+            self.world.event("look_on", target=cls, receptacle=recep)
+            yield from self.approach(inst, close=True)
+            if (yield from self.seek_in_view(cls, avoid_placed)):
+                return True
+        return False
+
+    def _next_surface(self, cls: str) -> tuple[str, dict] | None:
+        """The nearest (receptacle class, stretch) of the mapped open receptacles that
+        accept ``cls`` and were not looked over for it yet."""
+        x, y = self.world.pose[:2]
+        done = [xyz for c, xyz in self.surveyed if c == cls]
+        best, best_d = None, math.inf
+        for recep in SURFACES:
+            if cls not in CATALOG[recep].accepts:
+                continue
+            for inst in self.world.map.instances(recep, min_prob=MIN_INSTANCE_PROB):
+                for part in split_long(inst, self.world.map.grid, SURFACE_STRETCH):
+                    if any(math.dist(part["centroid"][:3], s) <= 0.25 for s in done):
+                        continue
+                    d = math.hypot(part["centroid"][0] - x, part["centroid"][1] - y)
+                    if d < best_d:
+                        best, best_d = (recep, part), d
+        return best
 
     def _nearest_stretch(self, inst: dict) -> dict:
         x, y = self.world.pose[:2]
@@ -657,7 +720,7 @@ class Executor:
         found = yield from self.sweep(cls, avoid_placed)
         if found:
             return True
-        return self.find(cls, avoid_placed) or self._seen_farther(cls)
+        return self.find(cls, avoid_placed) or self._seen_farther(cls, avoid_placed)
 
     def second_view(self, inst: dict) -> Iterator[dict]:
         """Walk to the part of the approach ring around ``inst`` farthest from here (at
@@ -675,12 +738,15 @@ class Executor:
         yield from self.face(inst["centroid"])
         return arrived
 
-    def _seen_farther(self, cls: str) -> dict | None:
+    def _seen_farther(self, cls: str, avoid_placed: bool = False,
+                      min_prob: float = 0.0) -> dict | None:
         """A stand-in instance at the most likely ``cls`` proposal in view beyond reach
-        (seen too briefly or too small for the map to hold it yet)."""
-        for k, _, _ in self.world.percept.candidates(cls):
+        (at least ``min_prob`` likely; seen too briefly or too small for the map to hold
+        it yet, or read too far by the depth)."""
+        for k, _, _ in self.world.percept.candidates(cls, min_prob=min_prob):
             xyz = self._point(k)
-            if xyz is not None and not self._rejected_at(xyz, cls):
+            if xyz is not None and not self._rejected_at(xyz, cls) \
+                    and not (avoid_placed and self._excluded(xyz, cls)):
                 i, j = self.world.map.grid.world_to_cell(xyz[0], xyz[1])
                 return {"cells": np.array([[i, j]]), "centroid": tuple(xyz),
                         "bbox": (*xyz, *xyz)}

@@ -115,6 +115,27 @@ def held_region(ranges: np.ndarray, near: np.ndarray, hand_uv, jump: float = HEL
     return ndimage.binary_dilation(region, iterations=2) & near
 
 
+def held_proposal(masks: np.ndarray, hand_uv, max_share: float = HELD_MAX_SHARE
+                  ) -> np.ndarray | None:
+    """The held object's pixels by segmentation: the smallest proposal over the hand
+    pixel's 5 x 5 neighbourhood (the held object rides there, in front of the room), or
+    None when none is or it is too large to be a held object. For a depth that does not
+    see the held object near (a self-supervised one: an object moving with the camera
+    shows no parallax, so it reads far away, and would be mapped as an obstacle ahead)."""
+    if not len(masks):
+        return None
+    h, w = masks.shape[1:]
+    u, v = int(np.clip(hand_uv[0], 0, w - 1)), int(np.clip(hand_uv[1], 0, h - 1))
+    patch = masks[:, max(0, v - 2):v + 3, max(0, u - 2):u + 3].any((1, 2))
+    if not patch.any():
+        return None
+    area = masks.reshape(len(masks), -1).sum(1)
+    k = int(np.flatnonzero(patch)[np.argmin(area[patch])])
+    if area[k] > max_share * h * w:
+        return None
+    return ndimage.binary_dilation(masks[k], iterations=2)
+
+
 def _component_at(mask: np.ndarray, uv) -> np.ndarray:
     """The 8-connected component(s) of ``mask`` nearest pixel ``uv`` (within a quarter
     of the image size), as a mask."""

@@ -75,6 +75,16 @@ def make_agent(name: str, models: str | Path | None = None, fusion: str = "bayes
     models = Path(models)
     parser = ParserModel.load(_need(models, "parser"))
     access = "oracle" if name == "ecl-oracle" else "sensors"
-    return ECLAgent(parser, load_perception(name, models), access=access,
+    perception = load_perception(name, models)
+    return ECLAgent(parser, perception, access=access,
                     prior=load_prior(models), fusion=fusion, name=name,
-                    containers=load_containers(models))
+                    containers=load_containers(models), floor_ratio=floor_ratio(perception))
+
+
+def floor_ratio(perception) -> float:
+    """The map's obstacle-rule ratio for the sigma ``perception`` feeds it: lower for a
+    depth's scale-disagreement sigma (:data:`ecl_agent.semantic_map.SCALES_FLOOR_RATIO`)."""
+    from ecl_agent.semantic_map import SCALES_FLOOR_RATIO, MapConfig
+    depth = getattr(perception, "depth_model", None)
+    return SCALES_FLOOR_RATIO if getattr(depth, "sigma", None) == "scales" \
+        else MapConfig.floor_ratio

@@ -52,6 +52,11 @@ EPS = 1e-2  # cells: a point this close below a cell boundary belongs to the upp
 FORGET_RADIUS = 0.15  # metres: reach of :meth:`SemanticMap.forget` around a changed object
 
 
+SCALES_FLOOR_RATIO = 0.3  # floor_ratio for maps fed the depth's "scales" sigma: it is
+# small where the network's heads agree (smooth floors) and large at object edges, so the
+# floor's evidence outweighs an obstacle's more than under the photometric head's sigma
+
+
 @dataclass(frozen=True)
 class MapConfig:
     """Map constructor settings (metres unless stated)."""
@@ -69,6 +74,7 @@ class MapConfig:
     agent_height: float = AGENT_HEIGHT  # below this height block the agent
     min_hits: int = 1  # points a column's obstacle voxels need before it blocks
     floor_ratio: float = 1.0  # obstacle evidence must reach this times the floor evidence
+    # (SCALES_FLOOR_RATIO for a depth's scale-disagreement sigma, which is small on floors)
     obstacle_sigmas: float = 2.0  # and a voxel must lie this many of its sigmas above min_z
     fusion: str = "bayes"  # "bayes" (paper) or "max" (ablation)
     prob_dtype: str = "float32"  # storage of the probability vectors ("float16" halves it)

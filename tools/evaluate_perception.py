@@ -16,7 +16,8 @@ import json
 import sys
 from pathlib import Path
 
-DEPTH_KEYS = ("depth_absrel", "depth_rmse", "depth_delta1", "sigma_error_spearman")
+DEPTH_KEYS = ("depth_absrel", "depth_rmse", "depth_delta1", "sigma_error_spearman", "sigma_source",
+              "sigma_error_spearman_by_source")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:

@@ -168,6 +168,9 @@ def test_evaluate_depth_and_cli(synthetic_root, tmp_path):
     assert result["inference"]["size"] == [300, 300]
     direct = evaluate_depth(DepthModel.load(tmp_path), synthetic_root, "train", max_frames=5)
     assert direct["depth_absrel"] == pytest.approx(ev["depth_absrel"])
+    assert direct["sigma_source"] == "scales"
+    by = direct["sigma_error_spearman_by_source"]
+    assert set(by) == {"scales", "head"} and by["scales"] == pytest.approx(direct["sigma_error_spearman"])
 
 
 def test_photometric_sigma_grows_with_depth_and_shrinks_with_texture():
@@ -181,3 +184,36 @@ def test_photometric_sigma_grows_with_depth_and_shrinks_with_texture():
     assert near[..., 4:-4, 4:28].mean() > 3 * near[..., 4:-4, 36:60].mean()  # flat vs textured
     assert torch.allclose(photometric_to_depth_sigma(torch.ones(1, 1, 32, 64), log_sigma + 1, rgb),
                           near * np.e)
+
+
+def test_scale_disagreement_is_the_floor_where_heads_agree_and_grows_where_they_do_not():
+    from ecl_agent.depth import SIGMA_FLOOR, scale_disagreement
+    fine = torch.full((1, 1, 16, 16), 0.5)           # disparity 0.5 /m: depth 2 m
+    coarse = torch.full((1, 1, 8, 8), 0.5)
+    agree = scale_disagreement([fine, coarse, coarse[..., ::2, ::2]], (16, 16))
+    assert agree.shape == (1, 1, 16, 16)
+    assert torch.allclose(agree, torch.full_like(agree, SIGMA_FLOOR * 2.0))
+    off = coarse.clone()
+    off[..., :, 4:] = 0.25                             # the right half: 4 m at the coarse head
+    spread = scale_disagreement([fine, off], (16, 16))
+    assert spread[..., :, :6].max() == pytest.approx(SIGMA_FLOOR * 2.0)
+    assert spread[..., :, 10:].min() == pytest.approx(2.0 + SIGMA_FLOOR * 2.0)
+    with pytest.raises(ValueError, match="two scales"):
+        scale_disagreement([fine], (16, 16))
+
+
+def test_sigma_source_defaults_and_override():
+    torch.manual_seed(0)
+    net = DepthNet(TINY_NET)
+    ssl = DepthModel(net, TINY)
+    sup = DepthModel(net, DepthConfig(height=64, width=64, net=TINY_NET, supervised=True))
+    assert ssl.sigma == "scales" and sup.sigma == "head"
+    rgb = np.random.default_rng(0).integers(0, 256, (2, 64, 64, 3), dtype=np.uint8)
+    d_scales, s_scales = ssl.predict_batch(rgb)
+    d_head, s_head = ssl.predict_batch(rgb, sigma="head")
+    assert np.array_equal(d_scales, d_head) and not np.allclose(s_scales, s_head)
+    assert np.allclose(DepthModel(net, TINY, sigma="head").predict_batch(rgb)[1], s_head)
+    with pytest.raises(ValueError, match="unknown source 'photo'"):
+        ssl.predict_batch(rgb, sigma="photo")
+    with pytest.raises(ValueError, match="unknown source"):
+        DepthModel(net, TINY, sigma="")

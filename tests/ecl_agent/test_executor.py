@@ -305,6 +305,15 @@ def test_an_interaction_mask_is_its_largest_part():
     assert (main_part(single) == single).all() and not main_part(np.zeros((3, 3), bool)).any()
 
 
+def _drain(gen):
+    """Run an executor generator to its end; its return value."""
+    try:
+        while True:
+            next(gen)
+    except StopIteration as stop:
+        return stop.value
+
+
 def test_weakly_mapped_targets_are_checked_up_close_one_by_one():
     """check_weak walks up to each instance mapped only weakly as the target (nearest
     first) and stops at the first one that is the target up close; those that are not
@@ -335,17 +344,131 @@ def test_weakly_mapped_targets_are_checked_up_close_one_by_one():
         yield from ()
         return True
     e.approach = approach
-    def result(gen):
-        try:
-            while True:
-                next(gen)
-        except StopIteration as stop:
-            return stop.value
-
     e.visible = lambda cls, avoid=False, inside=None: visited[-1:] == [2.0]
-    assert result(e.check_weak("Mug", False)) is True and visited == [1.0, 2.0]
+    assert _drain(e.check_weak("Mug", False)) is True and visited == [1.0, 2.0]
     assert [g[0] for g in e.gone] == [1.0]                 # the first one was not a mug
     visited.clear()
     e.visible = lambda *a, **k: False
-    assert result(e.check_weak("Mug", False)) is False
+    assert _drain(e.check_weak("Mug", False)) is False
     assert visited == [2.0]                                # 3.0 is below the weak threshold
+
+
+def test_looking_on_visits_open_receptacles_that_accept_the_target_nearest_first():
+    """look_on walks up to the mapped open receptacles an object may lie on, nearest
+    first, a long counter stretch by stretch; closed receptacles and those that do not
+    accept the class are left to look_inside; what was looked over is not again."""
+    from ecl_agent import executor as ex
+    grid = BEVGrid(x0=0.0, y0=-1.0, resolution=0.05, shape=(120, 40))
+
+    def fixture(cls, x0, x1, score=0.9):
+        i0, i1 = (int(round(v / 0.05)) for v in (x0, x1))
+        cells = np.array([[i, 20] for i in range(i0, i1)])
+        return {"cls": cls, "cells": cells, "score": score,
+                "centroid": ((x0 + x1) / 2, 0.0, 0.9), "bbox": (x0, -0.05, 0.0, x1, 0.05, 0.9)}
+
+    class Map:
+        def __init__(self, insts):
+            self.insts, self.grid = insts, grid
+
+        def instances(self, cls, min_prob=0.5):
+            return [i for i in self.insts if i["cls"] == cls and i["score"] >= min_prob]
+
+    class World:
+        pose = (0.0, 0.0, 0.0, 30.0)
+        events: list = []
+
+        def event(self, name, **fields):
+            self.events.append((name, fields))
+
+    world = World()
+    world.map = Map([fixture("CounterTop", 2.0, 4.4), fixture("Shelf", 0.8, 1.2),
+                     fixture("Fridge", 0.3, 0.7), fixture("Toilet", 0.2, 0.5),
+                     fixture("DiningTable", 5.0, 5.6, score=0.2)])   # too weakly mapped
+    e = ex.Executor(world=world, program=[])
+    visited = []
+
+    def approach(i, close=False, head_on=False):
+        visited.append(round(i["centroid"][0], 2))
+        yield from ()
+        return True
+    e.approach = approach
+
+    def seek(cls, avoid_placed, around=None):
+        yield from ()
+        return cls == "Mug" and visited[-1] > 3.0            # the mug: the far stretch
+    e.seek_in_view = seek
+    assert _drain(e.look_on("Mug")) is True
+    assert visited == [1.0, 2.6, 3.8]                        # shelf, then counter stretches
+    assert [f["receptacle"] for n, f in world.events] == ["Shelf", "CounterTop", "CounterTop"]
+    visited.clear()
+    assert _drain(e.look_on("Mug")) is False and visited == []   # all looked over
+    # per class, and a shelf takes no apples
+    assert _drain(e.look_on("Apple")) is False and visited == [2.6, 3.8]
+    visited.clear()
+    assert _drain(e.look_on("Fridge")) is False and visited == []  # not an object
+
+
+def test_a_target_read_beyond_reach_from_its_mapped_ring_is_walked_up_to():
+    """Standing on the close ring of a mapped garbage can that the estimated depth reads
+    too far to reach, the executor walks up to where it is seen rather than giving up;
+    a proposal too unlikely to act on, or one where acting failed, is not walked to."""
+    from ecl_agent import executor as ex
+    grid = BEVGrid(x0=-2.0, y0=-2.0, resolution=0.05, shape=(80, 80))
+
+    class Percept:
+        def __init__(self, p):
+            self.masks = np.ones((1, 4, 4), bool)
+            self.p = p
+
+        def candidates(self, cls, max_distance=float("inf"), min_prob=0.0, **kw):
+            ok = cls == "GarbageCan" and self.p >= min_prob and max_distance > 1.8
+            return [(0, self.p, 1.9)] if ok else []
+
+    class Map:
+        pass
+
+    class World:
+        pose = (0.0, 0.0, 0.0, 30.0)
+
+        def mask_point(self, mask):
+            return np.array([1.2, 0.0, 0.3])
+
+    world = World()
+    world.map = Map()
+    world.map.grid = grid
+    e = ex.Executor(world=world, program=[])
+    walked = []
+
+    def approach(i, close=False, head_on=False):
+        walked.append((tuple(round(float(v), 2) for v in i["centroid"]), close))
+        world.pose = (0.6, 0.0, 0.0, 30.0)
+        yield from ()
+        return True
+    e.approach = approach
+    e.visible = lambda cls, avoid=False, inside=None: world.pose[0] > 0.5
+    world.percept = Percept(0.8)
+    assert _drain(e.close_in("GarbageCan", False)) is True
+    assert walked == [((1.2, 0.0, 0.3), True)]
+    walked.clear()
+    world.pose = (0.0, 0.0, 0.0, 30.0)
+    world.percept = Percept(0.3)                       # below MIN_ACT_PROB
+    assert _drain(e.close_in("GarbageCan", False)) is False and walked == []
+    world.percept = Percept(0.8)
+    e.rejected.append(("GarbageCan", (1.2, 0.0, 0.3)))  # acting on it failed there before
+    assert _drain(e.close_in("GarbageCan", False)) is False and walked == []
+
+
+def test_the_held_object_is_the_smallest_proposal_over_the_hand_pixel():
+    """When the depth does not see the held object near, its pixels are the smallest
+    proposal over the hand pixel (grown by two pixels); none when no proposal is there
+    or the one there is too large to be held."""
+    from ecl_agent.perception import held_proposal
+    masks = np.zeros((3, 40, 40), bool)
+    masks[0, 10:40, 0:40] = True          # the counter behind, over the hand pixel too
+    masks[1, 25:35, 25:35] = True         # the held mug, over the hand pixel (30, 30)
+    masks[2, 0:5, 0:5] = True             # something far from the hand
+    region = held_proposal(masks, (30, 30))
+    assert region[25:35, 25:35].all() and region.sum() == region[23:37, 23:37].sum() > 100
+    assert held_proposal(masks[[0, 2]], (30, 30), max_share=0.25) is None   # too large
+    assert held_proposal(masks[[2]], (30, 30)) is None                      # none there
+    assert held_proposal(np.zeros((0, 40, 40), bool), (30, 30)) is None

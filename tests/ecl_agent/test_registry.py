@@ -22,3 +22,17 @@ def test_missing_models_are_named_before_anything_loads(tmp_path):
         (tmp_path / sub).mkdir()
     with pytest.raises(FileNotFoundError, match="concepts: missing"):
         require_models("ecl", tmp_path)
+
+
+def test_the_map_obstacle_rule_follows_the_sigma_its_depth_feeds():
+    """A learned perception whose depth gives the scale-disagreement sigma gets the lower
+    floor ratio; the photometric or supervised head's sigma and the oracle keep 1.0."""
+    from types import SimpleNamespace
+
+    from ecl_agent.perception import OraclePerception
+    from ecl_agent.registry import floor_ratio
+    from ecl_agent.semantic_map import SCALES_FLOOR_RATIO, MapConfig
+    scales = SimpleNamespace(depth_model=SimpleNamespace(sigma="scales"))
+    head = SimpleNamespace(depth_model=SimpleNamespace(sigma="head"))
+    assert floor_ratio(scales) == SCALES_FLOOR_RATIO < 1.0
+    assert floor_ratio(head) == floor_ratio(OraclePerception()) == MapConfig.floor_ratio == 1.0
