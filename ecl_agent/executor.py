@@ -29,10 +29,10 @@ Skills, all deterministic given the world:
   are walked up to and looked at again before closed receptacles are searched.
 * closing in: a target in view from its approach ring but read beyond reach (an
   estimated depth reads near things too far) is walked up to where it is seen.
-* looking on: an object still not found is looked for up close on the mapped open
-  receptacles that accept it (counters, tables, shelves, basins), nearest first, in
-  stretches of ``SURFACE_STRETCH`` m, before closed ones are opened: seen from afar a
-  small object is too few pixels for grounding.
+* looking on: an object still not found, not even inside closed receptacles, is
+  looked for up close on the mapped open receptacles that accept it (counters, tables,
+  shelves, basins), nearest first, in stretches of ``SURFACE_STRETCH`` m: seen from
+  afar a small object is too few pixels for grounding.
 * giving up on map instances: one found missing up close (moved, or a false detection)
   or that cannot be reached after ``MAX_MISSES`` tries is forgotten, and the search goes
   on.
@@ -491,7 +491,7 @@ class Executor:
              head_on: bool = False) -> Iterator[dict]:
         """GotoLocation: returns True when an instance of ``cls`` is in view and in reach.
         Maps and explores first; when that finds nothing, looks inside closed
-        receptacles."""
+        receptacles, then over open ones up close."""
         w = self.world
         head_on = head_on or CATALOG[cls].openable  # to see into it (once open)
         legs = approaches = 0
@@ -535,9 +535,9 @@ class Executor:
             return False  # mapped but out of reach: not hidden
         if (yield from self.check_weak(cls, avoid_placed)):
             return True
-        if (yield from self.look_on(cls, avoid_placed)):
+        if (yield from self.look_inside(cls, avoid_placed)):
             return True
-        found = yield from self.look_inside(cls, avoid_placed)
+        found = yield from self.look_on(cls, avoid_placed)
         return found
 
     def close_in(self, cls: str, avoid_placed: bool) -> Iterator[dict]:
