@@ -47,8 +47,8 @@ class ECLAgent:
     # --- protocol ----------------------------------------------------------------------
     def reset(self, start: EpisodeStart) -> None:
         self.tracker = PoseTracker(horizon_deg=start.horizon)
-        self.map = SemanticMap(len(CLASSES), MapConfig(fusion=self.fusion,
-                                                          floor_ratio=self.floor_ratio), class_names=CLASSES)
+        config = MapConfig(fusion=self.fusion, floor_ratio=self.floor_ratio)
+        self.map = SemanticMap(len(CLASSES), config, class_names=CLASSES)
         self.rays = pixel_rays(start.width, start.height, start.fov_deg)
         self.hand_uv = hand_pixel(start.width, start.height, start.fov_deg)
         self.percept = None

@@ -438,12 +438,20 @@ class DepthModel:
             raise checkpoint.CheckpointError(path, f"not a depth checkpoint ({e})") from None
         return cls(net, cfg)
 
-    @torch.no_grad()
     def predict_batch(self, rgb: np.ndarray, sigma: str | None = None
                       ) -> tuple[np.ndarray, np.ndarray]:
         """``rgb`` uint8 [B, H, W, 3] -> (depth float32 [B, H, W] m, sigma float32 [B, H, W] m);
         ``sigma`` overrides the model's uncertainty source for this call."""
-        source = _check_sigma(sigma if sigma is not None else self.sigma)
+        source = sigma if sigma is not None else self.sigma
+        depth, sigmas = self.predict_sources(rgb, (source,))
+        return depth, sigmas[source]
+
+    @torch.no_grad()
+    def predict_sources(self, rgb: np.ndarray, sources=SIGMA_SOURCES
+                        ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """One inference, several uncertainty sources: ``rgb`` uint8 [B, H, W, 3] ->
+        (depth float32 [B, H, W] m, ``{source: sigma float32 [B, H, W] m}``)."""
+        sources = tuple(_check_sigma(src) for src in sources)
         rgb = np.asarray(rgb)
         if rgb.ndim != 4 or rgb.shape[-1] != 3 or rgb.dtype != np.uint8:
             raise ValueError(f"rgb: expected uint8 [B, H, W, 3], got {rgb.dtype} {rgb.shape}")
@@ -455,17 +463,20 @@ class DepthModel:
         out = self.net(x)
         depth = disp_to_depth(out["disp"][0])
         depth = F.interpolate(depth, size=x.shape[-2:], mode="bilinear", align_corners=False)
-        if source == "scales":
-            sigma = scale_disagreement(out["disp"], x.shape[-2:])
-        else:
-            log_sigma = F.interpolate(out["log_sigma"][0], size=x.shape[-2:], mode="bilinear",
-                                      align_corners=False)
-            sigma = (depth * torch.exp(log_sigma) if self.cfg.supervised
-                     else photometric_to_depth_sigma(depth, log_sigma, x))
-        maps = torch.cat([depth, sigma], 1)
+        maps = torch.cat([depth] + [self._sigma(src, out, depth, x) for src in sources], 1)
         maps = F.interpolate(maps, size=(h, w), mode="bilinear", align_corners=False)
         maps = maps.numpy().astype(np.float32)
-        return maps[:, 0], maps[:, 1]
+        return maps[:, 0], {src: maps[:, 1 + k] for k, src in enumerate(sources)}
+
+    def _sigma(self, source: str, out: dict, depth: torch.Tensor, x: torch.Tensor
+               ) -> torch.Tensor:
+        """Sigma [B, 1, h, w] (m) of one source at the network's input size."""
+        if source == "scales":
+            return scale_disagreement(out["disp"], x.shape[-2:])
+        log_sigma = F.interpolate(out["log_sigma"][0], size=x.shape[-2:], mode="bilinear",
+                                  align_corners=False)
+        return (depth * torch.exp(log_sigma) if self.cfg.supervised
+                else photometric_to_depth_sigma(depth, log_sigma, x))
 
     def predict(self, rgb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``rgb`` uint8 [H, W, 3] -> (depth float32 [H, W] metres, sigma float32 [H, W] metres)."""
@@ -554,18 +565,18 @@ def evaluate_depth(model: DepthModel, data_root, split: str = "test_unseen",
     sigmas: dict[str, list] = {src: [] for src in SIGMA_SOURCES}
     for start in range(0, len(pick), batch_size):
         items = [frames[int(i)] for i in pick[start:start + batch_size]]
-        rgb = np.stack([it["rgb"].numpy() for it in items])
-        for src in SIGMA_SOURCES:
-            d, s = model.predict_batch(rgb, sigma=src)
+        d, by_src = model.predict_sources(np.stack([it["rgb"].numpy() for it in items]))
+        for src, s in by_src.items():
             sigmas[src].append(s)
         preds.append(d), gts.append(np.stack([it["depth"].numpy() for it in items]))
     pred, gt = np.concatenate(preds), np.concatenate(gts)
     by_source = {src: np.concatenate(v) for src, v in sigmas.items()}
     sigma = by_source[model.sigma]
-    out = depth_metrics(pred, gt, sigma)
+    metrics = {src: depth_metrics(pred, gt, s) for src, s in by_source.items()}
+    out = dict(metrics[model.sigma])
     out["sigma_source"] = model.sigma
-    out["sigma_error_spearman_by_source"] = {
-        src: depth_metrics(pred, gt, s)["sigma_error_spearman"] for src, s in by_source.items()}
+    out["sigma_error_spearman_by_source"] = {src: m["sigma_error_spearman"]
+                                             for src, m in metrics.items()}
     per = []
     for p, s, g in zip(pred, sigma, gt):
         keep = (g > 0) & (g <= MAX_EVAL_DEPTH)

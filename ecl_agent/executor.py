@@ -593,13 +593,12 @@ class Executor:
         for recep in SURFACES:
             if cls not in CATALOG[recep].accepts:
                 continue
-            for inst in self.world.map.instances(recep, min_prob=MIN_INSTANCE_PROB):
-                for part in split_long(inst, self.world.map.grid, SURFACE_STRETCH):
-                    if any(math.dist(part["centroid"][:3], s) <= 0.25 for s in done):
-                        continue
-                    d = math.hypot(part["centroid"][0] - x, part["centroid"][1] - y)
-                    if d < best_d:
-                        best, best_d = (recep, part), d
+            for part in self._stretches(recep, SURFACE_STRETCH):
+                if any(math.dist(part["centroid"][:3], s) <= 0.25 for s in done):
+                    continue
+                d = math.hypot(part["centroid"][0] - x, part["centroid"][1] - y)
+                if d < best_d:
+                    best, best_d = (recep, part), d
         return best
 
     def _nearest_stretch(self, inst: dict) -> dict:
@@ -608,12 +607,12 @@ class Executor:
                    key=lambda i: math.hypot(i["centroid"][0] - x, i["centroid"][1] - y))
 
     # --- looking inside closed receptacles ---------------------------------------------
-    def _stretches(self, recep: str) -> list[dict]:
-        """The mapped instances of ``recep`` cut into stretches (a row of drawers is one
-        instance; see :func:`split_long`)."""
+    def _stretches(self, recep: str, length: float = STRETCH) -> list[dict]:
+        """The mapped instances of ``recep`` cut into stretches about ``length`` m long (a
+        row of drawers is one instance; see :func:`split_long`)."""
         grid = self.world.map.grid
         return [part for i in self.world.map.instances(recep, min_prob=MIN_INSTANCE_PROB)
-                for part in split_long(i, grid)]
+                for part in split_long(i, grid, length)]
 
     def look_inside(self, cls: str, avoid_placed: bool = False) -> Iterator[dict]:
         """Visit the mapped closed receptacles ``cls`` may be kept in and open each door

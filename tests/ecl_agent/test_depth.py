@@ -213,6 +213,9 @@ def test_sigma_source_defaults_and_override():
     d_head, s_head = ssl.predict_batch(rgb, sigma="head")
     assert np.array_equal(d_scales, d_head) and not np.allclose(s_scales, s_head)
     assert np.allclose(DepthModel(net, TINY, sigma="head").predict_batch(rgb)[1], s_head)
+    d_both, both = ssl.predict_sources(rgb)  # one inference for every source
+    assert set(both) == {"scales", "head"} and np.allclose(d_both, d_scales)
+    assert np.allclose(both["scales"], s_scales) and np.allclose(both["head"], s_head)
     with pytest.raises(ValueError, match="unknown source 'photo'"):
         ssl.predict_batch(rgb, sigma="photo")
     with pytest.raises(ValueError, match="unknown source"):
