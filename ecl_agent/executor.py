@@ -19,7 +19,12 @@ Skills, all deterministic given the world:
 * looking inside: when mapping and exploring find no ``c``, the closed receptacles it
   may be kept in are opened one by one, most likely first (the world's container prior
   spread over the mapped instances), and closed again -- the one it came out of after
-  the pickup.
+  the pickup. The search stops after ``SEARCH_FAILURES`` failed opens (learned
+  perception opens what is no door, or a door already open whose point moved as it
+  swung), so that it never spends the episode's allowance of failed actions, or after
+  ``MAX_INSIDE_VISITS`` stretches walked up to (a receptacle learned perception does not
+  recognise up close shows no part to open; its mapped centroid drifts as the map
+  grows, and it would be visited again and again).
 * facing fixtures: receptacles to open or look into, and basins to rinse in, are
   approached square in front of the side they face -- the side with free floor before
   it and not behind it, along the thin axis of one mapped only as a slab, toward where
@@ -44,9 +49,13 @@ Skills, all deterministic given the world:
   learned perception's false detections: a table read as a knife); the spot's proposals
   and the map instances over it are passed over, and the search goes on elsewhere.
 
-A subgoal that cannot be completed ends the episode with ``Stop`` after logging an
-event the harness's error analysis reads (``target_not_found``, ``interaction_failed``,
-``navigation_failed``).
+A subgoal that cannot be completed logs an event the harness's error analysis reads
+(``target_not_found``, ``interaction_failed``, ``navigation_failed``). A goto, pickup,
+put or toggle is then tried again, up to ``MAX_RETRIES`` times per episode, with the
+mapped instances of its class around the agent given up (learned perception maps
+false detections, and a true one may be out of reach from every cell it tried): the
+search resumes elsewhere, on a map that has grown. Any other failure (inside a heat,
+cool or clean macro, which is not safe to restart) ends the episode with ``Stop``.
 """
 
 from __future__ import annotations
@@ -77,6 +86,7 @@ MAX_NAV_STEPS = 120  # per navigation leg
 MAX_SEARCH_LEGS = 12  # exploration legs per GotoLocation before giving up
 MAX_APPROACHES = 12  # walks up to mapped instances per GotoLocation (false ones are given up)
 MAX_LOOK_INSIDE = 10  # doors and drawers opened per episode to search inside
+MAX_INSIDE_VISITS = 12  # closed receptacle stretches walked up to per episode to search inside
 MAX_LOOK_ON = 8  # open receptacle stretches walked up to per search, to look at up close
 SURFACE_STRETCH = 1.2  # metres: a long counter is looked over in stretches this long
 SURFACES = tuple(c for c, v in CATALOG.items()
@@ -88,11 +98,15 @@ WEAK_INSTANCE_PROB = 0.25  # when nothing surer is mapped: such instances are wa
 MAX_WEAK = 4  # weak instances checked up close per GotoLocation
 MIN_ACT_PROB = 0.5  # a proposal is acted on only when at least this likely the target
 MAX_FAILED_OPENS = 2  # per receptacle stretch looked into: then the next one
+SEARCH_FAILURES = 4  # failed opens per episode spent looking inside: then no more
 TALL = 1.3  # metres: receptacles whose top is higher are looked into from farther away
 REJECT_RADIUS = 0.2  # metres: proposals this close to a failed pickup's spot are passed over
 REJECTING = ("PickupObject",)  # a failure of these in reach says "not that class"
 PUT_THERE_MIN_PROB = 0.01  # an object the agent put away is taken back at least this likely
 PUT_THERE_MAX_AREA = 0.2  # image fraction: bigger proposals are the receptacle, not it
+MAX_RETRIES = 2  # failed subgoals tried again per episode, the instances there given up
+RETRYABLE = ("GotoLocation", "PickupObject", "PutObject", "ToggleObject")  # start afresh
+GIVE_UP_RADIUS = 1.5  # metres: mapped instances this close when a subgoal fails are given up
 
 
 # Classes one common word names ("lamp", "light"): when the parser's choice is nowhere to
@@ -155,6 +169,11 @@ def main_part(mask: np.ndarray) -> np.ndarray:
 def bbox_centre(box) -> tuple[float, float]:
     """The (x, y) middle of an (xmin, ymin, zmin, xmax, ymax, zmax) box."""
     return (box[0] + box[3]) / 2, (box[1] + box[4]) / 2
+
+
+def _acted_on(sg: dict) -> str:
+    """The class a subgoal acts on: a put's receptacle, else its target."""
+    return sg.get("receptacle") or sg["target"]
 
 
 def _act(name: str, mask=None, intent: str | None = None) -> dict:
@@ -330,6 +349,7 @@ class Executor:
         self.searched: list[tuple] = []  # receptacle instances visited to look inside
         self.surveyed: list[tuple] = []  # (class, open receptacle stretch) looked over
         self.opened: list[tuple] = []  # points of the doors and drawers opened to look
+        self.search_failures = 0  # failed opens spent looking inside (SEARCH_FAILURES)
         self.left_open: list[tuple] = []  # (receptacle, part point) the next pickup came out of
         self.gone: list[tuple] = []  # mapped objects found missing up close (moved)
         self.misses: dict[tuple, int] = {}  # mapped instance -> approaches that failed
@@ -341,15 +361,35 @@ class Executor:
     # --- driving -----------------------------------------------------------------------
     def run(self) -> Iterator[dict]:
         yield from self.look_around()
-        try:
-            for k in range(len(self.program)):
-                self.subgoal = k
-                sg = self.program[k]  # read now: a subgoal may rewrite the rest
+        retries = 0
+        k = 0
+        while k < len(self.program):
+            self.subgoal = k
+            sg = self.program[k]  # read now: a subgoal may rewrite the rest
+            try:
                 yield from getattr(self, f"_sg_{sg['action']}")(sg)
-        except SubgoalFailed as e:
-            self.world.event(e.event, target=e.target, subgoal=self.subgoal)
+            except SubgoalFailed as e:
+                self.world.event(e.event, target=e.target, subgoal=k)
+                if retries >= MAX_RETRIES or sg["action"] not in RETRYABLE:
+                    break
+                retries += 1
+                given_up = self.give_up_near(_acted_on(sg))
+                self.world.event("retry", subgoal=k, given_up=given_up)
+                continue
+            k += 1
         self.subgoal = len(self.program)
         yield _act("Stop")
+
+    def give_up_near(self, cls: str) -> int:
+        """Forget the mapped instances of ``cls`` around the agent (where a subgoal on it
+        just failed: a false detection, or one it cannot act on from anywhere it
+        reached), so that the next try goes elsewhere; returns how many."""
+        x, y = self.world.pose[:2]
+        near = [tuple(i["centroid"][:3])
+                for i in self.world.map.instances(cls, min_prob=WEAK_INSTANCE_PROB)
+                if math.hypot(i["centroid"][0] - x, i["centroid"][1] - y) <= GIVE_UP_RADIUS]
+        self.gone.extend(near)
+        return len(near)
 
     def look_around(self) -> Iterator[dict]:
         for _ in range(4):
@@ -619,7 +659,8 @@ class Executor:
         or drawer there until it shows. Most likely first: a class's probability (the
         world's container prior) spread over its mapped stretches, so a lone fridge
         comes before one of seven cabinets; nearest first among equals. Returns found."""
-        while len(self.opened) < MAX_LOOK_INSIDE:
+        while (len(self.opened) < MAX_LOOK_INSIDE and self.search_failures < SEARCH_FAILURES
+               and len(self.searched) < MAX_INSIDE_VISITS):
             nxt = self._next_to_search(cls)
             if nxt is None:
                 return False
@@ -674,7 +715,8 @@ class Executor:
             yield _act("OpenObject", self.world.percept.masks[k], recep)
             if not self.world.last_success:
                 failed += 1  # each failed action counts toward the episode's limit
-                if failed >= MAX_FAILED_OPENS:
+                self.search_failures += 1
+                if failed >= MAX_FAILED_OPENS or self.search_failures >= SEARCH_FAILURES:
                     return False
                 continue
             found = yield from self.seek_in_view(cls, avoid_placed, around=inst)

@@ -13,6 +13,9 @@ to predict ALFRED's task type and its arguments; a fixed template per type
   :func:`ecl_agent.parser_data.negative_texts`). Each head pools the token states with
   its own learned attention query (so the parent head can look at the receptacle's
   words and the object head at the object's), then a LayerNorm and a linear layer.
+* **Unknown compounds.** A word the training instructions never had that is two words
+  they had ("washbasin") is read as those two ("wash basin";
+  :mod:`ecl_agent.vocabulary`); the checkpoint keeps the training vocabulary.
 * **Decoding.** The arg-max of every head, if it is a valid task
   (:func:`ecl_sim.tasks.validate_task`); otherwise the most probable valid combination
   of each head's top candidates. ``confidence = p(in_domain) * min over the six task
@@ -51,6 +54,7 @@ from torch import nn
 from ecl_agent import checkpoint
 from ecl_agent.language_model import DEFAULT_MODEL, load_encoder
 from ecl_agent.parser_data import ARG_FIELDS, check_examples, task_key
+from ecl_agent.vocabulary import split_compounds, training_vocabulary
 from ecl_sim.catalog import CATALOG
 from ecl_sim.tasks import TASK_KEYS, TASK_TYPES, TaskError, validate_task
 
@@ -247,10 +251,12 @@ def _check_texts(texts: object) -> list[str]:
 class ParserModel:
     """A trained parser: ``ParserModel.load(run_dir).parse("put a mug in the sink")``."""
 
-    def __init__(self, net: ParserNet, tokenizer, config: ParserConfig):
+    def __init__(self, net: ParserNet, tokenizer, config: ParserConfig,
+                 vocabulary: frozenset[str] = frozenset()):
         self.net = net.eval()
         self.tokenizer = tokenizer
         self.config = config
+        self.vocabulary = vocabulary  # training words; empty: compounds are not split
 
     @classmethod
     def load(cls, run_dir: str | Path) -> ParserModel:
@@ -265,7 +271,7 @@ class ParserModel:
             raise checkpoint.CheckpointError(path, "weights do not fit the parser network "
                                              f"(unexpected {unexpected[:3]}, missing "
                                              f"{lacking[:3]})")
-        return cls(net, tokenizer, config)
+        return cls(net, tokenizer, config, frozenset(payload.get("vocabulary", ())))
 
     def tokenize(self, texts: list[str]) -> dict:
         return self.tokenizer(list(texts), padding=True, truncation=True,
@@ -292,7 +298,7 @@ class ParserModel:
         ``knife`` is the knife class sliced programs use (the scene's, see
         :func:`ecl_sim.tasks.knife_class`). ValueError names an empty or non-string text.
         """
-        texts = _check_texts(texts)
+        texts = [split_compounds(t, self.vocabulary) for t in _check_texts(texts)]
         order = sorted(range(len(texts)), key=lambda i: len(texts[i]))
         results: list[dict | None] = [None] * len(texts)
         for start in range(0, len(order), batch_size):
@@ -510,6 +516,8 @@ def train_parser(out_dir: str | Path, *, examples: list[dict] | None = None, ste
     net, tokenizer = build_net(model_cfg, seed)
     opt = _optimizer(net, cfg)
     start = _resume(out_dir, net, opt, model_cfg)
+    extra = {"examples": len(examples),
+             "vocabulary": sorted(training_vocabulary(e["text"] for e in examples))}
     t0, losses = time.time(), []
     bar = tqdm(total=steps, initial=min(start, steps), desc="train parser", unit="step",
                disable=not progress)
@@ -527,10 +535,10 @@ def train_parser(out_dir: str | Path, *, examples: list[dict] | None = None, ste
         bar.update(1)
         bar.set_postfix(loss=f"{np.mean(losses[-50:]):.3f}")
         if (step + 1) % cfg.ckpt_every == 0 and step + 1 < steps:
-            _save(out_dir, net, opt, step + 1, model_cfg, cfg, {"examples": len(examples)})
+            _save(out_dir, net, opt, step + 1, model_cfg, cfg, extra)
     bar.close()
     if start < steps:
-        _save(out_dir, net, opt, steps, model_cfg, cfg, {"examples": len(examples)})
+        _save(out_dir, net, opt, steps, model_cfg, cfg, extra)
     seconds = time.time() - t0
     return {"path": str(out_dir / f"{CHECKPOINT_NAME}.pt"), "steps": steps,
             "resumed_from": start, "examples": len(examples), "negatives": len(negatives),

@@ -472,3 +472,95 @@ def test_the_held_object_is_the_smallest_proposal_over_the_hand_pixel():
     assert held_proposal(masks[[0, 2]], (30, 30), max_share=0.25) is None   # too large
     assert held_proposal(masks[[2]], (30, 30)) is None                      # none there
     assert held_proposal(np.zeros((0, 40, 40), bool), (30, 30)) is None
+
+
+def test_a_failed_subgoal_is_tried_again_elsewhere_up_to_the_retry_limit():
+    """A goto that fails gives up the mapped instances of its class around the agent and
+    runs again (each failure logged for the error analysis); after MAX_RETRIES the
+    episode stops. A macro that fails (a heat) ends the episode at once."""
+    from ecl_agent import executor as ex
+
+    class Map:
+        def instances(self, cls, min_prob=0.5):
+            return [{"centroid": (0.5, 0.0, 0.4)}, {"centroid": (4.0, 0.0, 0.4)}]
+
+    class World:
+        pose = (0.0, 0.0, 0.0, 30.0)
+        map = Map()
+
+        def __init__(self):
+            self.events = []
+
+        def event(self, name, **fields):
+            self.events.append((name, fields))
+
+    def run(program, fail):
+        world = World()
+        e = ex.Executor(world=world, program=program)
+        calls = []
+
+        def failing(sg):
+            calls.append(sg["action"])
+            if len(calls) <= fail:
+                raise ex.SubgoalFailed("target_not_found", sg["target"])
+            yield {"action": "MoveAhead"}
+        for name in ("GotoLocation", "HeatObject", "PickupObject"):
+            setattr(e, f"_sg_{name}", failing)
+        actions = [a["action"] for a in e.run()]
+        return world, e, calls, actions
+
+    program = [{"action": "GotoLocation", "target": "Mug"},
+               {"action": "PickupObject", "target": "Mug"}]
+    world, e, calls, actions = run(program, fail=1)
+    assert calls == ["GotoLocation", "GotoLocation", "PickupObject"]
+    assert actions[-3:] == ["MoveAhead", "MoveAhead", "Stop"]
+    assert [n for n, _ in world.events] == ["target_not_found", "retry"]
+    assert e.gone == [(0.5, 0.0, 0.4)]  # the one near, not the one 4 m away
+
+    world, e, calls, actions = run(program, fail=10)
+    assert calls == ["GotoLocation"] * (1 + ex.MAX_RETRIES) and actions[-1] == "Stop"
+    assert [n for n, _ in world.events].count("target_not_found") == 1 + ex.MAX_RETRIES
+
+    world, e, calls, actions = run([{"action": "HeatObject", "target": "Mug"},
+                                    *program], fail=1)
+    assert calls == ["HeatObject"] and actions[-1] == "Stop" and e.gone == []
+
+
+def test_failed_opens_while_looking_inside_are_capped_per_episode():
+    """Each failed open (no door there, or one already open) counts toward a cap per
+    episode; once it is reached nothing more is opened, and look_inside gives up at
+    once, so that the search never spends the episode's allowance of failed actions."""
+    from ecl_agent import executor as ex
+
+    class Percept:
+        masks = np.eye(4, dtype=bool).reshape(4, 2, 2)  # mask k: pixel k
+
+    class World:
+        pose = (0.0, 0.0, 0.0, 30.0)
+        last_success = False  # every open fails
+        percept = Percept()
+
+    def nothing(*a, **k):
+        yield from ()
+        return True
+
+    def run(views, spent=0):
+        e = ex.Executor(world=World(), program=[])
+        e.search_failures = spent
+        e.navigate = e.face = e.approach = nothing
+        e._goal_disc = lambda xy, radius=0.5: None
+        views = iter(views)
+        e._parts_in_view = lambda recep: next(views, [])
+        opened = [int(np.argmax(a["mask"].ravel())) for a in
+                  e.open_each({"centroid": (1.0, 0.0, 0.5)}, "Cabinet", "Mug", False)
+                  if a["action"] == "OpenObject"]
+        return e, opened
+
+    door, other = (1.0, 0.0, 0.5), (1.0, 0.9, 0.5)
+    e, opened = run([[(0, door)], [(0, door), (2, other)]])
+    assert opened == [0, 2]                 # the door that failed is not tried again
+    assert e.search_failures == 2
+    e, opened = run([[(0, door)], [(2, other)]], spent=ex.SEARCH_FAILURES - 1)
+    assert opened == [0]                    # the cap is reached: no second open
+    e.world.event = lambda *a, **k: pytest.fail("looked inside after the cap")
+    assert _drain(e.look_inside("Mug")) is False

@@ -179,6 +179,16 @@ def test_training_writes_a_resumable_checkpoint(tiny):
     assert not any(k.startswith("encoder.embeddings.") for k in payload["model"])
 
 
+def test_the_checkpoint_keeps_the_training_vocabulary_and_splits_unknown_compounds(tiny):
+    out, _, model = tiny
+    assert load(out / "parser.pt")["vocabulary"] == sorted(
+        {w for t, _ in TINY for w in t.split()})
+    assert "plate" in model.vocabulary and "tablecandle" not in model.vocabulary
+    # "tablecandle" is read as "table candle": the same parse, probabilities and all
+    split, joined = model.parse_batch(["look at the table candle", "look at the tablecandle"])
+    assert split == joined
+
+
 def test_parse_and_parse_batch_agree(tiny):
     model = tiny[2]
     texts = ["put the apple on the counter", "look at the candle under the lamp please"]
