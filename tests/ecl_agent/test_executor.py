@@ -564,3 +564,40 @@ def test_failed_opens_while_looking_inside_are_capped_per_episode():
     assert opened == [0]                    # the cap is reached: no second open
     e.world.event = lambda *a, **k: pytest.fail("looked inside after the cap")
     assert _drain(e.look_inside("Mug")) is False
+
+
+def test_a_fixture_not_recognised_up_close_is_acted_on_where_the_map_holds_it():
+    """A put into (or toggle of) a fixture the map holds but grounding does not read up
+    close goes on from the goto to the interaction, which acts on a proposal lying on
+    the mapped fixture, however unsure, unless it was rejected there; never so for
+    objects (a bowl to put into), for other subgoals, or for a fixture not mapped."""
+    from ecl_agent import executor as ex
+
+    class Percept:
+        masks = np.zeros((3, 4, 4), bool)
+
+        def candidates(self, cls, max_distance=float("inf"), min_ratio=0.6, min_prob=0.0):
+            cands = [(0, 0.2, 1.0), (1, 0.1, 1.0), (2, 0.01, 1.0)]
+            return [c for c in cands if c[1] >= min_prob]
+
+    class Map:
+        def instances(self, cls, min_prob=0.5):
+            mapped = {"centroid": (1.0, 0.0, 0.3), "bbox": (0.5, -0.5, 0.0, 1.5, 0.5, 0.6)}
+            return [mapped] if cls in ("BathtubBasin", "Bowl") else []
+
+    class World:
+        pose = (0.0, 0.0, 0.0, 30.0)
+        percept = Percept()
+        map = Map()
+
+    e = ex.Executor(world=World(), program=[])
+    points = {0: (3.0, 0.0, 0.3), 1: (1.0, 0.2, 0.3), 2: (1.0, 0.0, 0.3)}
+    e._point = lambda k: np.array(points[k])
+    assert [c[0] for c in e.on_mapped("BathtubBasin")] == [1]  # 0 lies off it, 2 too unsure
+    put = {"action": "PutObject", "target": "HandTowel", "receptacle": "BathtubBasin"}
+    assert e._act_on_map_next("BathtubBasin", put)
+    assert not e._act_on_map_next("BathtubBasin", {"action": "CleanObject", "target": "Cloth"})
+    assert not e._act_on_map_next("Bowl", {**put, "receptacle": "Bowl"})  # an object
+    assert not e._act_on_map_next("Fridge", {**put, "receptacle": "Fridge"})  # not mapped
+    e.rejected.append(("BathtubBasin", points[1]))
+    assert e.on_mapped("BathtubBasin") == []
