@@ -44,10 +44,6 @@ Skills, all deterministic given the world:
 * after slicing, the slices are looked for where the object was cut (the agent's map
   forgets what it knew there, so they map as slices); a receptacle an object was put
   in is excluded only for that object's class.
-* acting on the map: a fixture to put into or switch on that the map holds but that
-  grounding does not read from where the goto ends (learned perception sees a bathtub
-  up close as something else) is not given up there: the put or toggle is tried once
-  on the proposal lying on the mapped fixture, however unsure (:meth:`on_mapped`).
 * "the lamp" read as one kind of lamp when the room has only the other: the other.
 * a pickup that fails on a proposal in reach rejects that spot for that class (the
   learned perception's false detections: a table read as a knife); the spot's proposals
@@ -108,8 +104,6 @@ REJECT_RADIUS = 0.2  # metres: proposals this close to a failed pickup's spot ar
 REJECTING = ("PickupObject",)  # a failure of these in reach says "not that class"
 PUT_THERE_MIN_PROB = 0.01  # an object the agent put away is taken back at least this likely
 PUT_THERE_MAX_AREA = 0.2  # image fraction: bigger proposals are the receptacle, not it
-ON_MAP_ACTIONS = ("PutObject", "ToggleObjectOn")  # tried once where the map holds the fixture
-ON_MAP_MIN_PROB = 0.05
 MAX_RETRIES = 2  # failed subgoals tried again per episode, the instances there given up
 RETRYABLE = ("GotoLocation", "PickupObject", "PutObject", "ToggleObject")  # start afresh
 GIVE_UP_RADIUS = 1.5  # metres: mapped instances this close when a subgoal fails are given up
@@ -854,7 +848,6 @@ class Executor:
 
     def _interact(self, action, cls, avoid_placed, inside, container) -> Iterator[dict]:
         tried: set = set()
-        on_map = False  # acted where the map holds the fixture (once)
         for attempt in range(4):
             cands = [c for c in self.visible(cls, avoid_placed, inside) if c[0] not in tried]
             if not cands:
@@ -877,16 +870,10 @@ class Executor:
                 if not found and inside is not None:  # not seen in there: take any
                     inside = None
                     found = bool(self.visible(cls, avoid_placed))
-                if not found and not on_map and action in ON_MAP_ACTIONS \
-                        and not CATALOG[cls].pickupable:
-                    on_map = True
-                    cands = self.on_mapped(cls)
-                    found = bool(cands)
                 if not found:
                     raise SubgoalFailed("target_not_found", cls)
-                if not cands:
-                    tried.clear()
-                    continue
+                tried.clear()
+                continue
             k = cands[0][0]
             tried.add(k)
             at = self._point(k)
@@ -912,21 +899,6 @@ class Executor:
                 continue
             xyz = self._point(c[0])
             if xyz is not None and _in_box(xyz, box, 0.1) and not self._rejected_at(xyz, cls):
-                out.append(c)
-        return out
-
-    def on_mapped(self, cls: str) -> list[tuple[int, float, float]]:
-        """Proposals in reach whose points lie on a mapped instance of the fixture ``cls``
-        though grounding does not read them as ``cls`` now (a learned perception's
-        fixture seen up close or in part): ``(index, probability of cls, distance)``,
-        likeliest first; a ``cls`` with zero probability is never taken."""
-        insts = self.world.map.instances(cls, min_prob=WEAK_INSTANCE_PROB)
-        out = []
-        for c in self.world.percept.candidates(cls, max_distance=REACH, min_ratio=0.0,
-                                               min_prob=ON_MAP_MIN_PROB):
-            xyz = self._point(c[0])
-            if xyz is not None and not self._rejected_at(xyz, cls) \
-                    and any(_in_box(xyz, i["bbox"], 0.1) for i in insts):
                 out.append(c)
         return out
 
@@ -982,16 +954,8 @@ class Executor:
             if found:
                 self.world.event("substituted", target=sg["target"], by=other)
                 self._substitute(sg["target"], other)
-        if not found and nxt is not None and self._act_on_map_next(sg["target"], nxt):
-            return  # mapped, not recognised from here: the interaction tries it on the map
         if not found:
             raise SubgoalFailed("target_not_found", sg["target"])
-
-    def _act_on_map_next(self, target: str, nxt: dict) -> bool:
-        """Whether the next subgoal acts on the fixture ``target`` by an action that may
-        be tried where the map holds it (:meth:`on_mapped`), and it is mapped."""
-        return (nxt["action"] in ("PutObject", "ToggleObject") and _acted_on(nxt) == target
-                and not CATALOG[target].pickupable and self.find(target) is not None)
 
     def _substitute(self, old: str, new: str) -> None:
         """Read ``new`` for ``old`` in the rest of the program."""
