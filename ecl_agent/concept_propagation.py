@@ -420,9 +420,11 @@ def train_propagated(data, out, *, proposals_dir, variant: str = "words", steps:
       predicted depth (:mod:`ecl_agent.metric_cues`), and so must they at inference
       (``config["metric_cues"]``).
 
-    Deterministic given ``seed``. Not resumable mid-run: it retrains from scratch, except
-    that a finished checkpoint of the same recipe, variant, steps and seed in ``out`` is
-    left as is (its summary is returned)."""
+    Deterministic given ``seed``, and resumable: every ``checkpoint_every`` steps the
+    checkpoint keeps the optimiser, schedule, sampling state and the current (pseudo-)
+    labels, and a rerun with the same configuration continues from it to the same result
+    as a run that was never stopped; a finished checkpoint of the same recipe, variant,
+    steps and seed in ``out`` is left as is (its summary is returned)."""
     if variant not in VARIANTS:
         raise ValueError(f"variant: expected one of {VARIANTS}, got {variant!r}")
     out = Path(out)
@@ -533,10 +535,25 @@ def train_propagated(data, out, *, proposals_dir, variant: str = "words", steps:
                          "an instance")
     config["pairs"] = int(rows.sum())
     rng_np = np.random.default_rng(seed)
+    start = 0
+    if prev is not None and _resumable(prev, config):
+        start = int(prev["step"])
+        mlp.load_state_dict(prev["model"])
+        opt.load_state_dict(prev["optimizer"])
+        with torch.no_grad():
+            log_scale.copy_(prev["log_scale"])
+        if encoding is not None:
+            encoding.load_state_dict(prev["encoding"])
+        state = prev["resume"]
+        sched.load_state_dict(state["scheduler"])
+        rng_np.bit_generator.state = state["rng"]
+        cur, rounds = state["labels"].clone(), list(state["rounds"])
+        history = list(prev.get("history", []))
+        probs, rows = draw_probs(cur)
     t0 = time.time()
     mlp.train()
-    bar = tqdm(range(total_steps), desc=f"concepts (propagated, {variant})",
-               disable=not progress)
+    bar = tqdm(range(start, total_steps), initial=start, total=total_steps,
+               desc=f"concepts (propagated, {variant})", disable=not progress)
     for step in bar:
         if step >= steps and (step - steps) % self_train_steps == 0:
             with torch.no_grad():
@@ -571,7 +588,10 @@ def train_propagated(data, out, *, proposals_dir, variant: str = "words", steps:
         bar.set_postfix(loss=f"{history[-1]:.4f}")
         if (step + 1) % checkpoint_every == 0 and step + 1 < total_steps:
             _save_propagated(out, mlp, encoding, fixed, log_scale, opt, step + 1, config,
-                             classes, history, {}, rounds)
+                             classes, history, {}, rounds,
+                             resume={"scheduler": sched.state_dict(),
+                                     "rng": rng_np.bit_generator.state, "labels": cur,
+                                     "rounds": rounds})
     cal = {}
     tg = targets_now().detach()
     hr = (labels >= 0) & is_held & big
@@ -582,16 +602,23 @@ def train_propagated(data, out, *, proposals_dir, variant: str = "words", steps:
     _save_propagated(out, mlp, encoding, fixed, log_scale, opt, total_steps, config, classes,
                      history, cal, rounds)
     tail = history[-100:]
-    return {"recipe": "propagated", "steps": total_steps, "pairs": config["pairs"],
-            "anchored_instances": config["anchored_instances"],
+    return {"recipe": "propagated", "steps": total_steps, "resumed_from": start,
+            "pairs": config["pairs"], "anchored_instances": config["anchored_instances"],
             "holdout_pairs": int(hr.sum()), "self_train_rounds": rounds,
             "final_loss": float(np.mean(tail)) if tail else None, "calibration": cal,
             "learnable_classes": len(word_counts),
             "seconds": round(time.time() - t0, 1), "checkpoint": str(out / f"{CHECKPOINT}.pt")}
 
 
+def _resumable(prev: dict, config: dict) -> bool:
+    """Whether ``prev`` is a mid-run checkpoint of exactly this configuration."""
+    pc = prev.get("config", {})
+    return ("resume" in prev and int(prev["step"]) < config["steps"]
+            and all(pc.get(k) == v for k, v in config.items()))
+
+
 def _save_propagated(out, mlp, encoding, fixed, log_scale, opt, step, config, classes,
-                     history, cal, rounds):
+                     history, cal, rounds, resume: dict | None = None):
     mlp.eval()
     tg = fixed if encoding is None else encoding().detach()
     cfg = dict(config, train_scale=float(log_scale.detach().exp()), calibration=cal,
@@ -601,5 +628,7 @@ def _save_propagated(out, mlp, encoding, fixed, log_scale, opt, step, config, cl
                "history": history, "log_scale": log_scale.detach().clone()}
     if encoding is not None:
         payload["encoding"] = encoding.state_dict()
+    if resume is not None:  # mid-run: what a rerun needs to continue exactly
+        payload["resume"] = resume
     checkpoint.save(Path(out) / f"{CHECKPOINT}.pt", payload)
     mlp.train()

@@ -44,6 +44,7 @@ import itertools
 import math
 import re
 import time
+import warnings
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -271,6 +272,10 @@ class ParserModel:
             raise checkpoint.CheckpointError(path, "weights do not fit the parser network "
                                              f"(unexpected {unexpected[:3]}, missing "
                                              f"{lacking[:3]})")
+        if "vocabulary" not in payload:
+            warnings.warn(f"{path} holds no training vocabulary (it predates it): unknown "
+                          "compound words such as 'washbasin' are not split; retrain with "
+                          "`ecl train parser` to get it", stacklevel=2)
         return cls(net, tokenizer, config, frozenset(payload.get("vocabulary", ())))
 
     def tokenize(self, texts: list[str]) -> dict:

@@ -130,10 +130,12 @@ def _print_summary(summary, show: bool = True, brief: bool = False) -> None:
 
 # --- demo and paper: the closed loop ----------------------------------------------------
 
-def closed_loop(args, agents: list[str], splits: list[str], fusion_ablation: bool) -> None:
-    """Demonstrations -> every module trained -> ``agents`` evaluated on ``splits`` (and,
-    with ``fusion_ablation``, the learned ones again with max fusion) -> the tables and
-    one Rerun recording. Every stage resumes: rerun the same command after a stop."""
+def closed_loop(args, agents: list[str], splits: list[str], budget: str,
+                fusion_ablation: tuple[str, ...] = (), record_agent: str = "ecl") -> None:
+    """Demonstrations -> every module trained at ``budget`` -> ``agents`` evaluated on
+    ``splits`` (and the ``fusion_ablation`` agents again with max fusion) -> the tables
+    and one Rerun recording of ``record_agent``. Every stage resumes: rerun the same
+    command after a stop."""
     import time
     from argparse import Namespace
 
@@ -154,13 +156,13 @@ def closed_loop(args, agents: list[str], splits: list[str], fusion_ablation: boo
     print(f"  accepted {gen['accepted']} ({gen['already_done']} already there), "
           f"rejected {gen['rejected']} {gen['rejected_by_reason']}", flush=True)
     stage(2, "train every module (parser, depth x2, proposals, concepts, search priors)")
-    train_cmd.run_all(Namespace(data=str(data), out=str(models), scale=args.scale,
-                                no_progress=False))
+    train_cmd.run_all(Namespace(data=str(data), out=str(models), budget=budget,
+                                scale=args.scale, workers=args.workers, no_progress=False))
     runs = [(a, "bayes") for a in agents]
-    if fusion_ablation:
-        runs += [(a, "max") for a in agents if a != "expert"]
+    runs[1:1] = [(a, "max") for a in fusion_ablation]
     stage(3, f"evaluate {', '.join(agents)} on {' and '.join(splits)} "
-             f"({args.eval_episodes} episodes each{', and max fusion' if fusion_ablation else ''})")
+             f"({args.eval_episodes} episodes each"
+             f"{', and max fusion for ' + ', '.join(fusion_ablation) if fusion_ablation else ''})")
     ev = None
     for agent, fusion in runs:
         ev = Namespace(agent=agent, split=list(splits), episodes=args.eval_episodes,
@@ -168,12 +170,12 @@ def closed_loop(args, agents: list[str], splits: list[str], fusion_ablation: boo
                        name=None if fusion == "bayes" else f"{agent}-max", record=False,
                        executor="local", size=args.size, json=False, no_progress=False)
         evaluate_cmd.run(ev)
-    stage(4, f"one Rerun recording of an {agents[0]} episode")
-    rec = Namespace(**{**vars(ev), "agent": agents[0], "fusion": "bayes", "name": None,
+    stage(4, f"one Rerun recording of an {record_agent} episode")
+    rec = Namespace(**{**vars(ev), "agent": record_agent, "fusion": "bayes", "name": None,
                        "split": [splits[-1]], "episodes": 1, "record": True, "workers": 0,
                        "out": str(out / "recordings_run")})
     evaluate_cmd.run(rec)
-    rrds = sorted((out / "recordings_run" / agents[0] / "recordings").glob("*.rrd"))
+    rrds = sorted((out / "recordings_run" / record_agent / "recordings").glob("*.rrd"))
     (out / "recordings").mkdir(parents=True, exist_ok=True)
     for f in rrds:
         f.replace(out / "recordings" / f.name)
@@ -186,22 +188,25 @@ def closed_loop(args, agents: list[str], splits: list[str], fusion_ablation: boo
 
 def cmd_demo(args) -> None:
     """The closed loop on small defaults: ECL on valid_seen and valid_unseen."""
-    closed_loop(args, ["ecl"], ["valid_seen", "valid_unseen"], fusion_ablation=False)
+    closed_loop(args, ["ecl"], ["valid_seen", "valid_unseen"], budget="demo")
 
 
 def cmd_paper(args) -> None:
     """The full-size configuration: the paper's Table 1 on test_seen and test_unseen."""
-    closed_loop(args, ["ecl", "ecl-depth", "ecl-oracle"], ["test_seen", "test_unseen"],
-                fusion_ablation=True)
+    # the fusion ablation on the oracle: the learned agents fail on grounding, and at
+    # their success rates 40 episodes cannot tell two fusion rules apart
+    closed_loop(args, ["ecl-oracle", "ecl", "ecl-depth"], ["test_seen", "test_unseen"],
+                budget="paper", fusion_ablation=("ecl-oracle",))
 
 
-def _add_loop_arguments(p, out: str, episodes: int, eval_episodes: int, scale: float) -> None:
+def _add_loop_arguments(p, out: str, episodes: int, eval_episodes: int) -> None:
     p.add_argument("--out", default=out)
     p.add_argument("--episodes", type=int, default=episodes, help="train demonstrations")
     p.add_argument("--eval-episodes", type=int, default=eval_episodes, help="per split")
     p.add_argument("--size", type=int, default=160, help="camera width = height")
-    p.add_argument("--scale", type=float, default=scale, help="scale every training budget")
-    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--scale", type=float, default=1.0, help="scale every training budget")
+    p.add_argument("--workers", type=int, default=2,
+                   help="processes for generation, training and evaluation")
 
 
 # --- parser -----------------------------------------------------------------------------
@@ -286,10 +291,10 @@ def build_parser() -> argparse.ArgumentParser:
                 parse_cmd.add_eval_arguments, func=parse_cmd.run_eval)
 
     d = sub.add_parser("demo", help="the closed loop on small defaults (~20 min)")
-    _add_loop_arguments(d, "runs/demo", episodes=60, eval_episodes=10, scale=1.0)
+    _add_loop_arguments(d, "runs/demo", episodes=60, eval_episodes=10)
     d.set_defaults(func=cmd_demo)
     pp = sub.add_parser("paper", help="the full-size configuration: Table 1 (hours)")
-    _add_loop_arguments(pp, "runs/paper", episodes=1000, eval_episodes=100, scale=6.0)
+    _add_loop_arguments(pp, "runs/paper", episodes=300, eval_episodes=40)
     pp.set_defaults(func=cmd_paper)
     return ap
 

@@ -15,9 +15,15 @@ from pathlib import Path
 
 from tools.commands import add_command
 
-# Steps of `ecl train all`: small enough for `make demo` (about 30 minutes, all included).
+# Steps of `ecl train all`. demo: small enough for `make demo` (minutes). paper: the
+# budgets behind the headline figures (depth and proposals 6000 steps: the 1800-step
+# depth measured AbsRel 0.44 against 0.32, the 2000-step proposals 55 % grounding
+# against 59 %; parser and concepts at their commands' defaults).
 DEMO_STEPS = {"parser": 300, "depth": 400, "depth_supervised": 300, "proposals": 800,
               "concepts": 500}
+PAPER_STEPS = {"parser": 450, "depth": 6000, "depth_supervised": 6000, "proposals": 6000,
+               "concepts": 500}
+BUDGETS = {"demo": DEMO_STEPS, "paper": PAPER_STEPS}
 
 
 def _modules() -> dict:
@@ -49,7 +55,11 @@ def add_prior_arguments(p) -> None:
 def add_all_arguments(p) -> None:
     p.add_argument("--data", required=True, help="dataset root with a train split")
     p.add_argument("--out", required=True, help="models directory")
+    p.add_argument("--budget", choices=sorted(BUDGETS), default="demo",
+                   help="steps per module: demo (minutes) or paper (the headline figures)")
     p.add_argument("--scale", type=float, default=1.0, help="multiply every module's steps")
+    p.add_argument("--workers", type=int, default=1,
+                   help="modules trained side by side, each in its own process")
     p.add_argument("--no-progress", action="store_true")
 
 
@@ -77,24 +87,15 @@ def run_prior(args) -> dict:
             "container_pairs": sum(sum(v.values()) for v in containers.counts.values())}
 
 
-def run_all(args) -> dict:
-    """Train every module with the defaults of each command, scaled by ``--scale``."""
-    out, data = Path(args.out), Path(args.data)
-    quiet = args.no_progress
-    steps = {k: max(1, int(v * args.scale)) for k, v in DEMO_STEPS.items()}
-    summary: dict = {}
-    modules = _modules()
-    plan = [  # (name in the summary, module, argv)
-        ("parser", "parser", ["--out", str(out / "parser"), "--steps", str(steps["parser"])]),
+def _plan(data: Path, out: Path, steps: dict) -> list[tuple[str, str, list[str], tuple]]:
+    """(name in the summary, module, argv, the names it waits for), in priority order."""
+    return [
         # depth is evaluated by `ecl evaluate-perception`, not here: the data may hold
         # only the train split
         ("depth", "depth", ["--data", str(data), "--out", str(out / "depth"), "--no-eval",
-                            "--steps", str(steps["depth"])]),
-        ("depth_supervised", "depth", ["--data", str(data), "--out", str(out / "depth_supervised"),
-                                       "--supervised", "--no-eval",
-                                       "--steps", str(steps["depth_supervised"])]),
+                            "--steps", str(steps["depth"])], ()),
         ("proposals", "proposals", ["--data", str(data), "--out", str(out / "proposals"),
-                                    "--steps", str(steps["proposals"])]),
+                                    "--steps", str(steps["proposals"])], ()),
         # the best-measured recipe (ecl_agent.concept_propagation), with metric cues from
         # the self-supervised depth just trained; `ecl train concepts` alone keeps the
         # paper's recipe as its default
@@ -102,17 +103,92 @@ def run_all(args) -> dict:
                                   "--out", str(out / "concepts"),
                                   "--proposals-dir", str(out / "proposals"),
                                   "--depth-dir", str(out / "depth"),
-                                  "--steps", str(steps["concepts"])]),
-        ("prior", "prior", ["--data", str(data), "--models", str(out), "--trajectories", "30"]),
+                                  "--steps", str(steps["concepts"])], ("depth", "proposals")),
+        ("prior", "prior", ["--data", str(data), "--models", str(out), "--trajectories", "30"],
+         ("depth", "proposals", "concepts")),
+        ("depth_supervised", "depth", ["--data", str(data), "--out", str(out / "depth_supervised"),
+                                       "--supervised", "--no-eval",
+                                       "--steps", str(steps["depth_supervised"])], ()),
+        ("parser", "parser", ["--out", str(out / "parser"), "--steps", str(steps["parser"])], ()),
     ]
-    for k, (name, module, argv) in enumerate(plan, 1):
-        print(f"== train {k}/{len(plan)}: {name}", flush=True)
-        _, add, run = modules[module]
-        p = argparse.ArgumentParser(prog=f"ecl train {module}")
-        add(p)
-        t0 = time.time()
-        summary[name] = run(p.parse_args(argv + (["--no-progress"] if quiet else [])))
-        summary[name + "_seconds"] = round(time.time() - t0, 1)
+
+
+def budget_steps(budget: str, scale: float) -> dict[str, int]:
+    """Each module's optimisation steps: the ``demo`` or ``paper`` table times ``scale``."""
+    table = BUDGETS[budget]
+    return {k: max(1, int(v * scale)) for k, v in table.items()}
+
+
+def run_all(args) -> dict:
+    """Train every module with the defaults of each command, at ``--budget`` steps
+    scaled by ``--scale``; with ``--workers 2``, independent modules train side by side
+    in their own processes (logs under OUT/logs/)."""
+    out, data = Path(args.out), Path(args.data)
+    quiet = args.no_progress
+    steps = budget_steps(getattr(args, "budget", "demo"), args.scale)
+    plan = _plan(data, out, steps)
+    workers = getattr(args, "workers", 1) or 1
+    if workers > 1:
+        summary = _run_parallel(plan, out, workers)
+    else:
+        summary = _run_in_process(plan, quiet)
+    summary["steps"] = steps
     (out / "train_all.json").write_text(json.dumps(summary, indent=1, sort_keys=True,
                                                    default=str) + "\n")
     return summary
+
+
+def _run_module(module: str, argv: list[str]) -> dict:
+    _, add, run = _modules()[module]
+    p = argparse.ArgumentParser(prog=f"ecl train {module}")
+    add(p)
+    return run(p.parse_args(argv))
+
+
+def _run_in_process(plan, quiet: bool) -> dict:
+    summary: dict = {}
+    for k, (name, module, argv, _) in enumerate(plan, 1):
+        print(f"== train {k}/{len(plan)}: {name}", flush=True)
+        t0 = time.time()
+        summary[name] = _run_module(module, argv + (["--no-progress"] if quiet else []))
+        summary[name + "_seconds"] = round(time.time() - t0, 1)
+    return summary
+
+
+def _run_parallel(plan, out: Path, workers: int) -> dict:
+    import sys
+    from tools.job_graph import Job, JobFailed, run_graph
+    logs = out / "logs"
+    jobs = [Job(name, [sys.executable, "-m", "tools.train", module,
+                       str(logs / f"{name}.json"), *argv], after)
+            for name, module, argv, after in plan]
+    print(f"== train {len(jobs)} modules, {workers} at a time (logs {logs})", flush=True)
+    try:
+        seconds = run_graph(jobs, workers, logs)
+    except JobFailed as e:
+        raise SystemExit(str(e)) from None
+    summary: dict = {}
+    for name, _, _, _ in plan:
+        summary[name] = json.loads((logs / f"{name}.json").read_text())
+        summary[name + "_seconds"] = seconds[name]
+    return summary
+
+
+def main(argv=None) -> int:
+    """``python -m tools.train MODULE SUMMARY_JSON ARGS...``: train one module and write
+    its summary (a child of ``ecl train all --workers N``)."""
+    import sys
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) < 2 or argv[0] not in _modules():
+        raise SystemExit(f"usage: python -m tools.train {{{','.join(_modules())}}} "
+                         "SUMMARY_JSON ARGS...")
+    summary = _run_module(argv[0], argv[2:])
+    path = Path(argv[1])
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(summary, indent=1, sort_keys=True, default=str) + "\n")
+    tmp.replace(path)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

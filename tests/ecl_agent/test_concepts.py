@@ -4,6 +4,7 @@ import torch
 
 from ecl_agent import concepts as cc
 from ecl_agent import concept_propagation as cp
+from ecl_agent.checkpoint import load
 from ecl_agent.concept_words import PHRASES, phrase, vocabulary
 from ecl_agent.proposals import Proposals
 from ecl_sim.catalog import CATALOG, UnknownClassError
@@ -390,11 +391,47 @@ def test_train_propagated_leaves_a_finished_run_alone(tmp_path):
     assert again["resumed_from"] == 5 and (tmp_path / "concepts.pt").stat().st_mtime_ns == before
 
 
+def test_a_stopped_propagated_run_resumes_to_the_uninterrupted_result(tmp_path, monkeypatch):
+    classes = vocabulary()[:4]
+    _, cache, anchors = instance_cache(classes, n_traj=12)
+    # the stop falls after the self-training round (step 30): its pseudo-labels and the
+    # sampler's state must come back from the checkpoint
+    kw = dict(proposals_dir=None, variant="learned", steps=30, batch_size=16, lr=2e-3,
+              progress=False, holdout=0.25, self_train=1, self_train_steps=20,
+              self_train_threshold=0.5, cache=cache, anchors=anchors, checkpoint_every=10)
+    whole = tmp_path / "whole"
+    cp.train_propagated(None, whole, **kw)
+
+    real_save, saves = cp._save_propagated, []
+
+    def save_then_stop(*args, **kwargs):
+        real_save(*args, **kwargs)
+        saves.append(args[6])
+        if args[6] == 40:
+            raise KeyboardInterrupt
+
+    stopped = tmp_path / "stopped"
+    monkeypatch.setattr(cp, "_save_propagated", save_then_stop)
+    with pytest.raises(KeyboardInterrupt):
+        cp.train_propagated(None, stopped, **kw)
+    monkeypatch.setattr(cp, "_save_propagated", real_save)
+    assert load(stopped / "concepts.pt")["step"] == 40
+    summary = cp.train_propagated(None, stopped, **kw)
+    assert summary["resumed_from"] == 40 and summary["steps"] == 50
+    assert summary["self_train_rounds"] == cp.train_propagated(None, whole, **kw)[
+        "self_train_rounds"]
+    a, b = load(whole / "concepts.pt"), load(stopped / "concepts.pt")
+    assert a["step"] == b["step"] == 50 and "resume" not in b
+    for k in a["model"]:
+        assert torch.equal(a["model"][k], b["model"][k]), k
+    assert torch.equal(a["targets"], b["targets"]) and a["history"] == b["history"]
+
+
 def test_a_finished_run_without_cues_is_not_taken_for_one_with(tmp_path):
     kw = finished_run(tmp_path)
     assert not cc.ConceptModel.load(tmp_path).metric_cues
     again = cp.train_propagated(None, tmp_path, depth_dir="runs/models/depth", **kw)
-    assert "resumed_from" not in again
+    assert again["resumed_from"] == 0
     assert cc.ConceptModel.load(tmp_path).metric_cues
 
 

@@ -5,7 +5,7 @@ import pytest
 import torch
 
 from ecl_agent import parser as P
-from ecl_agent.checkpoint import load
+from ecl_agent.checkpoint import load, save
 from ecl_sim.tasks import TASK_KEYS
 
 CFG = P.ParserConfig()
@@ -187,6 +187,17 @@ def test_the_checkpoint_keeps_the_training_vocabulary_and_splits_unknown_compoun
     # "tablecandle" is read as "table candle": the same parse, probabilities and all
     split, joined = model.parse_batch(["look at the table candle", "look at the tablecandle"])
     assert split == joined
+
+
+def test_a_checkpoint_without_vocabulary_loads_with_a_warning(tmp_path, tiny):
+    out, _, _ = tiny
+    payload = load(out / "parser.pt")
+    del payload["vocabulary"]
+    save(tmp_path / "parser.pt", payload)
+    with pytest.warns(UserWarning, match="no training vocabulary"):
+        model = P.ParserModel.load(tmp_path)
+    assert model.vocabulary == frozenset()
+    assert model.parse("look at the tablecandle")["task_type"]
 
 
 def test_parse_and_parse_batch_agree(tiny):
