@@ -110,13 +110,17 @@ def run_graph(jobs: list[Job], workers: int, log_dir: Path, *, status_every: flo
                 echo(f"  FAILED {r.job.name} (exit {rc}); waiting for the running jobs")
         if running and time.time() - last_status >= status_every:
             last_status = time.time()
-            echo("  " + " | ".join(f"{r.job.name}: {last_progress(r.log) or 'starting'}"
-                                   for r in running))
+            echo("  " + " | ".join(_status(r) for r in running))
     if failed:
         r, rc = failed[0]
         raise JobFailed(f"training job {r.job.name!r} failed (exit {rc}); log {r.log}:\n"
                         f"{log_tail(r.log)}")
     return seconds
+
+
+def _status(r: _Running) -> str:
+    text = last_progress(r.log) or "starting"
+    return text if text.startswith(r.job.name) else f"{r.job.name}: {text}"
 
 
 def _start(job: Job, log_dir: Path, echo) -> _Running:

@@ -16,12 +16,14 @@ from pathlib import Path
 from tools.commands import add_command
 
 # Steps of `ecl train all`. demo: small enough for `make demo` (minutes). paper: the
-# budgets behind the headline figures (depth and proposals 6000 steps: the 1800-step
-# depth measured AbsRel 0.44 against 0.32, the 2000-step proposals 55 % grounding
-# against 59 %; parser and concepts at their commands' defaults).
+# budgets behind the headline figures, each chosen on valid_unseen: depth and proposals
+# 6000 steps (the 1800-step depth measured AbsRel 0.44 against 0.32, the 2000-step
+# proposals 55 % grounding against 59 %), the parser 1500 (exact match on generated
+# phrasings 91.2 % against 88.6 % at 450), concepts at the command's default (2000
+# steps measured 53.6 % grounding against 55.8 %).
 DEMO_STEPS = {"parser": 300, "depth": 400, "depth_supervised": 300, "proposals": 800,
               "concepts": 500}
-PAPER_STEPS = {"parser": 450, "depth": 6000, "depth_supervised": 6000, "proposals": 6000,
+PAPER_STEPS = {"parser": 1500, "depth": 6000, "depth_supervised": 6000, "proposals": 6000,
                "concepts": 500}
 BUDGETS = {"demo": DEMO_STEPS, "paper": PAPER_STEPS}
 
