@@ -158,8 +158,8 @@ def closed_loop(args, agents: list[str], splits: list[str], budget: str,
     stage(2, "train every module (parser, depth x2, proposals, concepts, search priors)")
     train_cmd.run_all(Namespace(data=str(data), out=str(models), budget=budget,
                                 scale=args.scale, workers=args.workers, no_progress=False))
-    runs = [(a, "bayes") for a in agents]
-    runs[1:1] = [(a, "max") for a in fusion_ablation]
+    runs = [(a, f) for a in agents for f in ("bayes", "max")
+            if f == "bayes" or a in fusion_ablation]  # an agent's max run right after it
     stage(3, f"evaluate {', '.join(agents)} on {' and '.join(splits)} "
              f"({args.eval_episodes} episodes each"
              f"{', and max fusion for ' + ', '.join(fusion_ablation) if fusion_ablation else ''})")
@@ -290,7 +290,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_command(bench, "parser-accuracy", "parser exact match: generated and human",
                 parse_cmd.add_eval_arguments, func=parse_cmd.run_eval)
 
-    d = sub.add_parser("demo", help="the closed loop on small defaults (~20 min)")
+    d = sub.add_parser("demo", help="the closed loop on small defaults (~10 min)")
     _add_loop_arguments(d, "runs/demo", episodes=60, eval_episodes=10)
     d.set_defaults(func=cmd_demo)
     pp = sub.add_parser("paper", help="the full-size configuration: Table 1 (hours)")

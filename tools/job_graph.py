@@ -113,7 +113,7 @@ def run_graph(jobs: list[Job], workers: int, log_dir: Path, *, status_every: flo
             echo("  " + " | ".join(_status(r) for r in running))
     if failed:
         r, rc = failed[0]
-        raise JobFailed(f"training job {r.job.name!r} failed (exit {rc}); log {r.log}:\n"
+        raise JobFailed(f"job {r.job.name!r} failed (exit {rc}); log {r.log}:\n"
                         f"{log_tail(r.log)}")
     return seconds
 

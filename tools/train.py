@@ -13,6 +13,7 @@ import json
 import time
 from pathlib import Path
 
+from ecl_sim.files import write_text_atomic
 from tools.commands import add_command
 
 # Steps of `ecl train all`. demo: small enough for `make demo` (minutes). paper: the
@@ -127,17 +128,19 @@ def run_all(args) -> dict:
     in their own processes (logs under OUT/logs/)."""
     out, data = Path(args.out), Path(args.data)
     quiet = args.no_progress
-    steps = budget_steps(getattr(args, "budget", "demo"), args.scale)
+    steps = budget_steps(args.budget, args.scale)
     plan = _plan(data, out, steps)
-    workers = getattr(args, "workers", 1) or 1
-    if workers > 1:
-        summary = _run_parallel(plan, out, workers)
+    if args.workers > 1:
+        summary = _run_parallel(plan, out, args.workers)
     else:
         summary = _run_in_process(plan, quiet)
     summary["steps"] = steps
-    (out / "train_all.json").write_text(json.dumps(summary, indent=1, sort_keys=True,
-                                                   default=str) + "\n")
+    _write_json(out / "train_all.json", summary)
     return summary
+
+
+def _write_json(path: Path, summary: dict) -> None:
+    write_text_atomic(path, json.dumps(summary, indent=1, sort_keys=True, default=str) + "\n")
 
 
 def _run_module(module: str, argv: list[str]) -> dict:
@@ -184,11 +187,7 @@ def main(argv=None) -> int:
     if len(argv) < 2 or argv[0] not in _modules():
         raise SystemExit(f"usage: python -m tools.train {{{','.join(_modules())}}} "
                          "SUMMARY_JSON ARGS...")
-    summary = _run_module(argv[0], argv[2:])
-    path = Path(argv[1])
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(summary, indent=1, sort_keys=True, default=str) + "\n")
-    tmp.replace(path)
+    _write_json(Path(argv[1]), _run_module(argv[0], argv[2:]))
     return 0
 
 
