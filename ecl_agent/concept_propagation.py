@@ -310,13 +310,17 @@ def frame_horizon(traj_data: dict, frame: int) -> float:
 def cached_instances(data, split: str, proposals_dir, stride: int = 1,
                      progress: bool = True, depth_dir=None) -> dict:
     """:func:`extract_instances`, cached under ``proposals_dir/feature_cache/`` keyed by
-    the split, the stride, the proposal checkpoint and (metric cues) the depth one; an
-    extraction that was stopped resumes from its ``.partial.pt`` beside the cache."""
+    the split's trajectories, the stride, the proposal checkpoint and (metric cues) the
+    depth one; an extraction that was stopped resumes from its ``.partial.pt`` beside the
+    cache. A split that gained (or lost) trajectories gets a cache of its own."""
     from ecl_agent import metric_cues as mc
     from ecl_agent.proposals import CHECKPOINT as PCK, ProposalModel
+    from ecl_sim import dataset as ds
     ck = Path(proposals_dir) / f"{PCK}.pt"
+    trajectories = hashlib.sha256("\n".join(
+        Path(d).name for d in ds.trajectory_dirs(data, split)).encode()).hexdigest()
     parts = ["instances", str(Path(data).resolve()), split, stride,
-             ck.stat().st_mtime_ns, ck.stat().st_size]
+             ck.stat().st_mtime_ns, ck.stat().st_size, trajectories]
     depth_model = None
     if depth_dir is not None:
         from ecl_agent.depth import CHECKPOINT as DCK, DepthModel

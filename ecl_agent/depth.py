@@ -1,8 +1,10 @@
 """Monocular depth with uncertainty (ECL Sec. 3.3): training, inference, evaluation.
 
 Self-supervised (default): the network of :mod:`ecl_agent.depth_net` predicts the target
-frame's disparity and log sigma; each source frame (a MoveAhead neighbour, known metric
-odometry ``T_source_target``) is warped into the target with that depth
+frame's disparity and log sigma; each source frame (the same view within
+``pair_window`` frames, reached by a MoveAhead, known metric odometry
+``T_source_target``: :class:`ecl_sim.torch_dataset.FramePairs`) is warped into the target
+with that depth
 (:mod:`ecl_agent.warping`); the loss (:mod:`ecl_agent.photometric`) at every scale is
 the uncertainty-weighted minimum reprojection error ``r * exp(-s) + s`` over
 auto-masked pixels plus edge-aware smoothness, each scale's outputs upsampled to the
@@ -76,7 +78,11 @@ class DepthConfig:
     lr: float = 1e-3
     """Adam learning rate; cosine-decayed to 5 % over the run."""
     num_sources: int = 2
-    """Source frames per target (FramePairs: 2 = [t-1, t+1], 1 = each neighbour)."""
+    """Source frames per target (FramePairs: 2 = one per side, 1 = each side's nearest)."""
+    pair_window: int = 8
+    """Frames on each side searched for sources (FramePairs ``window``). 1 = immediate
+    neighbours only: mid-walk targets, no close range (checkpoints from before this
+    setting load as 1)."""
     nll_beta: float = 1.0
     """beta-NLL weight of the uncertainty loss (0 = plain NLL; see photometric.uncertainty_nll)."""
     ssim_weight: float = 0.85
@@ -88,6 +94,8 @@ class DepthConfig:
     seed: int = 0
 
     def __post_init__(self):
+        if self.pair_window < 1:
+            raise ValueError(f"pair_window: expected >= 1, got {self.pair_window}")
         if self.height % 32 or self.width % 32 or self.height <= 0 or self.width <= 0:
             raise ValueError(f"height, width: expected positive multiples of 32, got "
                              f"{self.height}x{self.width}")
@@ -105,6 +113,7 @@ class DepthConfig:
         d = dict(d)
         net = {k: tuple(v) if isinstance(v, list) else v for k, v in d.pop("net").items()}
         net.setdefault("norm", False)  # checkpoints from before the BatchNorm blocks
+        d.setdefault("pair_window", 1)  # checkpoints from before the window
         return cls(net=NetConfig(**net), **d)
 
 
@@ -149,7 +158,8 @@ def load_training_set(root: Path, split: str, cfg: DepthConfig, progress: bool =
     from ecl_sim.dataset import frame_names
     from ecl_sim.torch_dataset import FramePairs, relative_pose
     from ecl_sim.camera import intrinsics
-    pairs = FramePairs(root, split, num_sources=cfg.num_sources, rgb="uint8_hwc")
+    pairs = FramePairs(root, split, num_sources=cfg.num_sources, rgb="uint8_hwc",
+                       window=cfg.pair_window)
     index = pairs.frames.index
     if cfg.supervised:
         wanted = [(t, i) for t, m in enumerate(index.meta) for i in range(m["frames"])]
@@ -267,8 +277,13 @@ def supervised_loss(out: dict, batch: dict, cfg: DepthConfig) -> dict:
 # Training loop
 # --------------------------------------------------------------------------------------
 
+SELF_SUPERVISED_ONLY = ("pair_window", "num_sources")  # settings a supervised run never reads
+
+
 def _resume_config(ckpt: dict, cfg: DepthConfig, path: Path) -> DepthConfig:
     old = DepthConfig.from_dict(ckpt["config"])
+    if old.supervised and cfg.supervised:
+        old = dataclasses.replace(old, **{k: getattr(cfg, k) for k in SELF_SUPERVISED_ONLY})
     keep = dataclasses.replace(old, steps=cfg.steps)
     if dataclasses.replace(cfg, checkpoint_every=old.checkpoint_every) != \
             dataclasses.replace(keep, checkpoint_every=old.checkpoint_every):
@@ -287,11 +302,11 @@ def _lr(cfg: DepthConfig, step: int) -> float:
 def train_depth(data: Path, out: Path, *, supervised: bool = False, steps: int | None = None,
                 batch_size: int | None = None, seed: int = 0, progress: bool = True,
                 split: str = "train", config: DepthConfig | None = None,
-                stop_at: int | None = None) -> dict:
+                stop_at: int | None = None, pair_window: int | None = None) -> dict:
     """Train (or resume) a depth model on ``data/split``; checkpoint ``out/depth.pt``.
 
-    ``config`` gives every setting; ``supervised``, ``steps``, ``batch_size`` and
-    ``seed`` override it. Rerunning with the same ``out`` continues from the saved step
+    ``config`` gives every setting; ``supervised``, ``steps``, ``batch_size``, ``seed``
+    and ``pair_window`` override it. Rerunning with the same ``out`` continues from the saved step
     and, with the same ``steps``, ends with exactly the weights of an uninterrupted run
     (deterministic given the seed; batches and the cosine learning-rate schedule are
     functions of the step). Raising ``steps`` on a finished run trains further on a
@@ -303,7 +318,8 @@ def train_depth(data: Path, out: Path, *, supervised: bool = False, steps: int |
     data, out = Path(data), Path(out)
     cfg = config or DepthConfig()
     cfg = dataclasses.replace(cfg, supervised=supervised, seed=seed,
-                              steps=steps or cfg.steps, batch_size=batch_size or cfg.batch_size)
+                              steps=steps or cfg.steps, batch_size=batch_size or cfg.batch_size,
+                              pair_window=pair_window or cfg.pair_window)
     ckpt = checkpoint.latest(out, CHECKPOINT)
     if ckpt is not None:
         cfg = _resume_config(ckpt, cfg, out / f"{CHECKPOINT}.pt")

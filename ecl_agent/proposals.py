@@ -36,7 +36,8 @@ from ecl_agent import checkpoint
 from ecl_agent import proposal_net as pn
 
 CHECKPOINT = "proposals"
-PEAK_THRESHOLD = 0.2         # minimum centre-heatmap probability of a proposal
+PEAK_THRESHOLD = 0.1         # minimum centre-heatmap probability of a proposal (0.2 before:
+                             # valid_unseen grounding 55.8 -> 56.6 %, small-object recall 69.9 -> 72.0 %)
 FG_THRESHOLD = 0.5           # foreground probability of a pixel
 MAX_PROPOSALS = 48
 MIN_PIXELS = 6               # proposals smaller than this (working-resolution pixels) go

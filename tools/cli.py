@@ -294,7 +294,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_loop_arguments(d, "runs/demo", episodes=60, eval_episodes=10)
     d.set_defaults(func=cmd_demo)
     pp = sub.add_parser("paper", help="the full-size configuration: Table 1 (hours)")
-    _add_loop_arguments(pp, "runs/paper", episodes=300, eval_episodes=40)
+    _add_loop_arguments(pp, "runs/paper", episodes=1500, eval_episodes=40)
     pp.set_defaults(func=cmd_paper)
     return ap
 

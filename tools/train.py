@@ -184,9 +184,10 @@ def main(argv=None) -> int:
     its summary (a child of ``ecl train all --workers N``)."""
     import sys
     argv = sys.argv[1:] if argv is None else argv
-    if len(argv) < 2 or argv[0] not in _modules():
+    if len(argv) < 2 or argv[0] not in _modules() or not argv[1].endswith(".json"):
         raise SystemExit(f"usage: python -m tools.train {{{','.join(_modules())}}} "
-                         "SUMMARY_JSON ARGS...")
+                         "SUMMARY_JSON ARGS... (the child of `ecl train all`; to train one "
+                         "module, run `ecl train MODULE ARGS...`)")
     _write_json(Path(argv[1]), _run_module(argv[0], argv[2:]))
     return 0
 

@@ -25,6 +25,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--steps", type=int, default=None, help="optimiser steps (default 400)")
     p.add_argument("--batch-size", type=int, default=None, help="batch size (default 6)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--pair-window", type=int, default=None,
+                   help="frames on each side searched for photometric sources (default 8; "
+                        "1 = immediate neighbours, the recipe before close-range targets)")
     p.add_argument("--split", default="train", help="split to train on")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     p.add_argument("--eval-split", default="test_unseen", help="split to evaluate on afterwards")
@@ -41,7 +44,8 @@ def run(args) -> dict:
     torch.set_num_threads(args.threads)
     result = {"train": train_depth(args.data, args.out, supervised=args.supervised,
                                    steps=args.steps, batch_size=args.batch_size, seed=args.seed,
-                                   progress=not args.no_progress, split=args.split)}
+                                   progress=not args.no_progress, split=args.split,
+                                   pair_window=args.pair_window)}
     if not args.no_eval:
         model = DepthModel.load(args.out)
         result["eval"] = evaluate_depth(model, args.data, args.eval_split, args.eval_frames)

@@ -469,3 +469,22 @@ def test_instance_extraction_resumes_where_it_stopped(tmp_path):
     for k in ("features", "traj", "frame", "instance", "area"):
         assert torch.equal(resumed[k], full[k]), k
     assert full["traj"].tolist()[:1] == [0] and full["traj"].max() == 4
+
+
+def test_instance_cache_is_not_reused_for_a_split_that_grew(tmp_path, monkeypatch):
+    # a generation resumed with more episodes adds trajectories under the same split:
+    # the cached features of the smaller split must not be served for it
+    from ecl_agent import proposals as pr
+    from tests.tools.test_evaluate_perception import write_split
+    data, props = tmp_path / "data", tmp_path / "proposals"
+    props.mkdir()
+    (props / f"{pr.CHECKPOINT}.pt").write_bytes(b"weights")
+    models = []
+    monkeypatch.setattr(pr.ProposalModel, "load", lambda d: models.append(_Oracle()) or models[-1])
+    write_split(data, split="train", n_traj=3, n_frames=2)
+    first = cp.cached_instances(data, "train", props, progress=False)
+    again = cp.cached_instances(data, "train", props, progress=False)
+    assert len(models) == 1 and list(again["dirs"]) == list(first["dirs"])  # cache hit
+    write_split(data, split="train", n_traj=1, n_frames=2, start=3)
+    grown = cp.cached_instances(data, "train", props, progress=False)
+    assert len(models) == 2 and len(grown["dirs"]) == 4 and grown["traj"].max() == 3

@@ -101,6 +101,21 @@ def test_resume_refuses_other_settings(synthetic_root, tmp_path):
         train_depth(synthetic_root, tmp_path, steps=2, supervised=True, progress=False, config=TINY)
 
 
+def test_resume_refuses_another_pair_window_but_not_for_supervised_runs(synthetic_root,
+                                                                       tmp_path):
+    train_depth(synthetic_root, tmp_path / "self", steps=1, progress=False, config=TINY,
+                pair_window=1)
+    with pytest.raises(ValueError, match="pair_window"):
+        train_depth(synthetic_root, tmp_path / "self", steps=2, progress=False, config=TINY,
+                    pair_window=8)
+    # a supervised run reads no pairs: a checkpoint from before the setting still resumes
+    train_depth(synthetic_root, tmp_path / "sup", steps=1, supervised=True, progress=False,
+                config=TINY, pair_window=1)
+    r = train_depth(synthetic_root, tmp_path / "sup", steps=2, supervised=True,
+                    progress=False, config=TINY)
+    assert r["step"] == 2
+
+
 def test_supervised_training_runs(synthetic_root, tmp_path):
     r = train_depth(synthetic_root, tmp_path, steps=2, supervised=True, progress=False, config=TINY)
     assert r["step"] == 2 and np.isfinite(r["loss"])

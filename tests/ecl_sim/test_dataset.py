@@ -292,3 +292,50 @@ def test_frame_pairs_only_with_baseline(synth):
     assert all(len(both[k]["source_frames"]) == 2 for k in range(len(both)))
     # frame 1 follows MoveAhead and precedes MoveAhead (synthetic plan): a 2-source target
     assert any(int(both[k]["frame"]) == 1 for k in range(len(both)))
+
+
+def _walk_then_interact():
+    """Poses and actions of: 3 MoveAhead, LookDown, LookDown, PickupObject, LookUp,
+    RotateLeft, MoveAhead (frame k is before action k; the last frame has none)."""
+    from ecl_sim.actions import ACTION_INDEX
+    names = ["MoveAhead"] * 3 + ["LookDown", "LookDown", "PickupObject", "LookUp",
+                                 "RotateLeft", "MoveAhead"]
+    pose = [(0.0, 0.0, 0.0, 0.0)]
+    for n in names:
+        x, y, yaw, hor = pose[-1]
+        if n == "MoveAhead":
+            x += 0.25 * np.cos(np.radians(yaw)); y += 0.25 * np.sin(np.radians(yaw))
+        hor += {"LookDown": 15.0, "LookUp": -15.0}.get(n, 0.0)
+        yaw += {"RotateLeft": 90.0}.get(n, 0.0)
+        pose.append((x, y, yaw, hor))
+    actions = [ACTION_INDEX[n] for n in names] + [-1]
+    return np.array(pose, np.float32), np.array(actions)
+
+
+def test_source_candidates_reach_the_close_range_frames():
+    from ecl_sim.torch_dataset import source_candidates
+    pose, actions = _walk_then_interact()
+    # frame 5: arrived (frame 3) and looked down twice; sources are the approach frames
+    assert source_candidates(pose, actions, 5, 8, 0.1, 30.0) == ([2, 1, 0], [])
+    assert source_candidates(pose, actions, 5, 1, 0.1, 30.0) == ([], [])  # old recipe: none
+    # tilt limit: 30 degrees down vs level is allowed, not at max_tilt 20
+    assert source_candidates(pose, actions, 5, 8, 0.1, 20.0) == ([], [])
+    # frame 6 follows the pickup: nothing before it (the scene changed), nothing after
+    # it faces the same way from another spot
+    assert source_candidates(pose, actions, 6, 8, 0.1, 30.0) == ([], [])
+    # mid-walk frame 1: both neighbours, nearest first, up to the window
+    assert source_candidates(pose, actions, 1, 8, 0.1, 30.0) == ([0], [2, 3, 4, 5])
+    assert source_candidates(pose, actions, 1, 2, 0.1, 30.0) == ([0], [2, 3])
+
+
+def test_frame_pairs_window_takes_one_sided_sources(synth):
+    from ecl_sim.torch_dataset import FramePairs
+    root, _ = synth
+    narrow = FramePairs(root, "train", num_sources=2, window=1)
+    wide = FramePairs(root, "train", num_sources=2, window=8)
+    assert set(narrow.pairs) <= set(wide.pairs)  # mid-walk targets keep [t-1, t+1]
+    assert len(wide) > len(narrow)  # and targets with sources on one side only join
+    for t, i, srcs in wide.pairs:
+        assert len(srcs) == 2 and i not in srcs and len(set(srcs)) == 2
+    with pytest.raises(ValueError, match="window"):
+        FramePairs(root, "train", window=0)

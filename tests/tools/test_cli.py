@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from tools import train, train_depth, train_perception
 from tools.cli import build_parser
 
@@ -18,3 +20,10 @@ def test_train_subcommands_route_to_their_modules():
     a = ap.parse_args(["evaluate", "--agent", "expert", "--split", "valid_seen",
                        "--split", "test_unseen", "--out", "O"])
     assert a.split == ["valid_seen", "test_unseen"] and a.fusion == "bayes"
+
+
+def test_train_child_entry_points_a_mistyped_call_to_ecl_train():
+    # `python -m tools.train concepts --recipe ...` once failed on "propagated": the
+    # child entry took --recipe for its summary file
+    with pytest.raises(SystemExit, match="ecl train MODULE"):
+        train.main(["concepts", "--recipe", "propagated"])

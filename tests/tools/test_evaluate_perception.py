@@ -26,9 +26,9 @@ def commit_frames(split_dir, traj_data: dict, frames) -> None:
     ds.commit_trajectory(tmp, entry)
 
 
-def write_split(root, split="test_unseen", n_traj=2, n_frames=3):
+def write_split(root, split="test_unseen", n_traj=2, n_frames=3, start=0):
     split_dir = root / split
-    for t in range(n_traj):
+    for t in range(start, start + n_traj):
         frames = [synthetic_frame(10 * t + i) for i in range(n_frames)]
         traj_data = {
             "task_id": f"t{t}", "task_type": "pick_and_place_simple", "pddl_params": {},
