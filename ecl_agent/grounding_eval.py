@@ -11,6 +11,10 @@ Accuracy is pooled over trials (micro average) for all classes, the small classe
 (catalog ``pickupable``) and the large ones (the rest: fixtures and receptacles), as in
 the paper's appendix; per-class tables and a confusion matrix (ground-truth class vs
 grounded class, plus a "missed" column for unrecalled instances) are kept as well.
+
+Beside that figure, *every* visible instance, however small, is scored into bins of its
+share of the image (:data:`AREA_BINS`: below 0.5 %, 0.5 to 2 %, above 2 %), so that
+what the minimum area leaves out is measured too (``grounding_acc_by_area``).
 """
 
 from __future__ import annotations
@@ -25,6 +29,10 @@ from ecl_sim.catalog import CATALOG
 MIN_AREA = 0.005
 IOU = 0.5
 MISSED = "(missed)"
+# instance size bins, by share of the image: below MIN_AREA (what the headline figure
+# leaves out), from MIN_AREA up to and including LARGE_AREA, above LARGE_AREA
+LARGE_AREA = 0.02
+AREA_BINS: tuple[str, ...] = ("<0.5%", "0.5-2%", ">2%")
 
 
 def is_small(cls: str) -> bool:
@@ -73,6 +81,8 @@ class Tally:
     # per proposal: (grounded class, its probability, class of the instance it covers
     # with IoU >= 0.5 or None): the precision of each grounded class
     groundings: list = field(default_factory=list)
+    # per AREA_BINS name: [instances, correct] over every visible instance
+    by_area: dict = field(default_factory=dict)
 
     def add(self, gt: str, pred: str | None, prob: float | None = None):
         self.trials[gt] = self.trials.get(gt, 0) + 1
@@ -114,6 +124,39 @@ def score_frame(tally: Tally, gt_masks: np.ndarray, gt_classes: list[str],
         j = int(row.argmax())
         tally.add(g, prop_classes[j] if row[j] >= IOU else None,
                   None if prop_probs is None else prop_probs[j])
+
+
+def area_bin(share: float) -> str:
+    """The :data:`AREA_BINS` name of an instance covering ``share`` of the image."""
+    if share < MIN_AREA:
+        return AREA_BINS[0]
+    return AREA_BINS[1] if share <= LARGE_AREA else AREA_BINS[2]
+
+
+def score_areas(tally: Tally, gt_masks: np.ndarray, gt_classes: list[str],
+                prop_masks: np.ndarray, prop_classes: list[str]) -> None:
+    """Add one frame's instances (``gt_masks``: every visible one, no minimum area) to
+    ``tally.by_area``: each is correct when its best-IoU proposal reaches IoU >= 0.5 and
+    is grounded to its class."""
+    if not len(gt_classes):
+        return
+    shares = gt_masks.reshape(len(gt_masks), -1).mean(1)
+    iou = iou_matrix(gt_masks, prop_masks) if len(prop_classes) else None
+    for g, cls in enumerate(gt_classes):
+        row = tally.by_area.setdefault(area_bin(float(shares[g])), [0, 0])
+        row[0] += 1
+        if iou is not None:
+            j = int(iou[g].argmax())
+            row[1] += int(iou[g, j] >= IOU and prop_classes[j] == cls)
+
+
+def accuracy_by_area(tally: Tally) -> dict:
+    """``{bin: {"acc", "n"}}`` for every :data:`AREA_BINS` bin (acc None when empty)."""
+    out = {}
+    for name in AREA_BINS:
+        n, ok = tally.by_area.get(name, (0, 0))
+        out[name] = {"acc": _acc(ok, n), "n": n}
+    return out
 
 
 def _acc(num: int, den: int) -> float | None:
@@ -183,6 +226,7 @@ def summarize(tally: Tally, learnable=None) -> dict:
         out[f"proposal_recall{name}"] = _acc(sum(tally.recalled.get(c, 0) for c in cls), n)
         out[f"trials{name}"] = n
     out["frames"] = tally.frames
+    out["grounding_acc_by_area"] = accuracy_by_area(tally)
     out["calibration"] = calibration(tally.confidence)
     out["precision"] = precision(tally.groundings,
                                  None if learnable is None else set(learnable))
@@ -207,6 +251,9 @@ def markdown_tables(summary: dict, title: str = "Grounding accuracy") -> str:
              f"{pct(summary['grounding_acc_large'])} % | proposal recall@0.5 "
              f"{pct(summary['proposal_recall'])} % ({summary['trials']} instances, "
              f"{summary['frames']} frames)", ""]
+    if summary.get("grounding_acc_by_area"):
+        lines += ["every visible instance by its share of the image: " + area_text(
+            summary["grounding_acc_by_area"]), ""]
     if summary.get("grounding_acc_learnable") is not None:
         lines += [f"classes that occur as training program words: "
                   f"{pct(summary['grounding_acc_learnable'])} % "
@@ -232,6 +279,13 @@ def markdown_tables(summary: dict, title: str = "Grounding accuracy") -> str:
                              f"{pct(row['accuracy'])} |")
         lines.append("")
     return "\n".join(lines)
+
+
+def area_text(by_area: dict) -> str:
+    """``"<0.5%: 12.0 % of 300 | ..."`` of a ``grounding_acc_by_area`` dict."""
+    def pct(v):
+        return "-" if v is None else f"{100 * v:.1f} %"
+    return " | ".join(f"{b}: {pct(r['acc'])} of {r['n']}" for b, r in by_area.items())
 
 
 def confusion_array(tally: Tally) -> tuple[np.ndarray, list[str], list[str]]:
@@ -303,8 +357,9 @@ def evaluate_grounding(data, split, proposal_model, concept_model, *, max_frames
     for t, i in tqdm(pick_frames([m["frames"] for m in metas], max_frames),
                      desc="grounding", disable=not progress):
         f = ds.load_frame(dirs[t], i)
-        gt_masks, gt_classes = visible_instances(f["instance"], instance_classes(metas[t]),
-                                                 min_area)
+        table = instance_classes(metas[t])
+        gt_masks, gt_classes = visible_instances(f["instance"], table, min_area)
+        all_masks, all_classes = visible_instances(f["instance"], table, 0.0)
         depth = depth_model.predict(f["rgb"])[0] if cues else None
         for mode in modes:
             props = (proposal_model.oracle(f["rgb"], f["instance"]) if mode == "oracle"
@@ -313,6 +368,8 @@ def evaluate_grounding(data, split, proposal_model, concept_model, *, max_frames
                 props = replace(props, features=mc.add_cues(
                     props.features, props.masks, depth, frame_horizon(metas[t], i)))
             idx, prob = concept_model.ground(props)
-            score_frame(tallies[mode], gt_masks, gt_classes, props.masks,
-                        [concept_model.classes[k] for k in idx], prob, min_area)
+            names = [concept_model.classes[k] for k in idx]
+            score_frame(tallies[mode], gt_masks, gt_classes, props.masks, names, prob,
+                        min_area)
+            score_areas(tallies[mode], all_masks, all_classes, props.masks, names)
     return {m: (summarize(tl, learnable), tl) for m, tl in tallies.items()}

@@ -4,9 +4,12 @@
         --split test_unseen --max-frames 600 --json --out runs/eval/perception
 
 ``--models`` holds ``proposals/``, ``concepts/`` and ``depth/`` run directories; a missing
-one leaves its metrics null with a note. Writes ``perception.json``, ``grounding.md``
-(per-class tables, small / large objects) and ``confusion_{predicted,oracle}.png`` to
-``--out`` (default: ``<models>/perception_eval``).
+one leaves its metrics null with a note. ``grounding_acc`` counts instances of at least
+0.5 % of the image; ``grounding_acc_by_area`` scores every visible instance in bins of
+its image share (``{bin: {"acc", "n"}}``; the text output prints them as a line).
+Writes ``perception.json``, ``grounding.md`` (per-class tables, small / large objects)
+and ``confusion_{predicted,oracle}.png`` to ``--out`` (default:
+``<models>/perception_eval``).
 """
 
 from __future__ import annotations
@@ -16,6 +19,7 @@ import json
 import sys
 from pathlib import Path
 
+AREA_KEYS = ("grounding_acc_by_area", "oracle_grounding_acc_by_area")
 DEPTH_KEYS = ("depth_absrel", "depth_rmse", "depth_delta1", "sigma_error_spearman", "sigma_source",
               "sigma_error_spearman_by_source")
 
@@ -71,6 +75,8 @@ def grounding_metrics(models: Path, args, out: Path, notes: list) -> dict:
                                     "proposal_recall_large", "trials", "frames")}
     metrics.update({f"oracle_{k}": orc[k] for k in ("grounding_acc", "grounding_acc_small",
                                                    "grounding_acc_large")})
+    metrics["grounding_acc_by_area"] = pred["grounding_acc_by_area"]
+    metrics["oracle_grounding_acc_by_area"] = orc["grounding_acc_by_area"]
     if learnable is not None:
         metrics["grounding_acc_learnable"] = pred["grounding_acc_learnable"]
         metrics["oracle_grounding_acc_learnable"] = orc["grounding_acc_learnable"]
@@ -134,7 +140,18 @@ def run(args) -> dict:
     result.update(split=args.split, notes=notes, out=str(out),
                   concepts=str(args.concepts or models / "concepts"))
     (out / "perception.json").write_text(json.dumps(result, indent=2))
+    if not args.json:
+        print_by_area(result)
     return result
+
+
+def print_by_area(result: dict) -> None:
+    """The per-area grounding accuracy as text lines (the other figures are scalars the
+    caller prints)."""
+    from ecl_agent.grounding_eval import area_text
+    for key in AREA_KEYS:
+        if result.get(key):
+            print(f"{key}: {area_text(result[key])}")
 
 
 def _fmt(v) -> str:
@@ -151,7 +168,7 @@ def main(argv=None) -> int:
     else:
         for k, v in result.items():
             if k not in ("per_class", "oracle_per_class", "precision_per_class",
-                         "oracle_precision_per_class"):
+                         "oracle_precision_per_class") + AREA_KEYS:
                 print(f"{k}: {_fmt(v)}")
     return 0
 

@@ -117,3 +117,33 @@ def test_precision_of_grounded_classes_with_an_unknown_threshold():
     skip = ge.Tally()                       # by default proposals below MIN_AREA are not scored
     ge.score_frame(skip, gt, classes, props, ["Apple", "Apple", "Mug"])
     assert [g[0] for g in skip.groundings] == ["Apple", "Apple"]
+
+
+def test_every_instance_is_scored_by_its_share_of_the_image():
+    """Area bins take every visible instance, the ones below the minimum area included;
+    with the default minimum area the two upper bins pool to the headline figure."""
+    inst = np.zeros((40, 40), np.int32)             # 1600 pixels
+    inst[0:2, 0:3] = 1                              # Mug, 6 px = 0.375 %: below 0.5 %
+    inst[10:14, 10:18] = 2                          # Apple, 32 px = 2 %: the middle bin
+    inst[20:40, 0:40] = 3                           # Fridge, 50 %
+    inst[5, 30:38] = 4                              # Egg, 8 px = exactly 0.5 %: middle bin
+    table = {1: "Mug", 2: "Apple", 3: "Fridge", 4: "Egg"}
+    assert [ge.area_bin(s) for s in (0.00499, 0.005, 0.02, 0.0201)] == \
+        ["<0.5%", "0.5-2%", "0.5-2%", ">2%"]
+    everything, classes = ge.visible_instances(inst, table, 0.0)
+    counted, counted_classes = ge.visible_instances(inst, table)
+    tally = ge.Tally()
+    # the mug and the fridge are grounded right, the apple wrong, the egg is missed
+    props, names = masks_of(inst, [1, 2, 3]), ["Mug", "Tomato", "Fridge"]
+    ge.score_frame(tally, counted, counted_classes, props, names)
+    ge.score_areas(tally, everything, classes, props, names)
+    s = ge.summarize(tally)
+    assert s["grounding_acc_by_area"] == {"<0.5%": {"acc": 1.0, "n": 1},
+                                          "0.5-2%": {"acc": 0.0, "n": 2},
+                                          ">2%": {"acc": 1.0, "n": 1}}
+    assert s["trials"] == 3 and s["grounding_acc"] == pytest.approx(1 / 3)
+    assert "<0.5%: 100.0 % of 1" in ge.markdown_tables(s)
+    empty = ge.Tally()
+    ge.score_areas(empty, everything, classes, np.zeros((0, 40, 40), bool), [])
+    assert ge.accuracy_by_area(empty)["<0.5%"] == {"acc": 0.0, "n": 1}
+    assert ge.accuracy_by_area(ge.Tally())[">2%"] == {"acc": None, "n": 0}

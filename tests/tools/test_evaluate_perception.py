@@ -172,3 +172,24 @@ def test_metric_cue_concepts_train_and_evaluate_through_the_cli(tmp_path, tiny_m
         train_perception.main(["concepts", "--data", str(data), "--proposals-dir",
                                str(tiny_models / "proposals"), "--depth-dir",
                                str(tiny_models / "depth"), "--out", str(tmp_path / "x")])
+
+
+def test_grounding_by_area_in_json_and_text(tmp_path, tiny_models, capsys):
+    """Every visible instance lands in one area bin: the bins' counts add up to all
+    instances of the frames, at least the trials of the headline figure (>= 0.5 %)."""
+    write_split(tmp_path / "data", n_traj=1, n_frames=2)
+    args = ["--models", str(tiny_models), "--data", str(tmp_path / "data"),
+            "--out", str(tmp_path / "e")]
+    assert evaluate_perception.main(args + ["--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    by_area = result["grounding_acc_by_area"]
+    assert list(by_area) == ["<0.5%", "0.5-2%", ">2%"]
+    upper = by_area["0.5-2%"]["n"] + by_area[">2%"]["n"]
+    assert upper == result["trials"] and sum(r["n"] for r in by_area.values()) >= upper
+    counted = [r for r in by_area.values() if r["n"]]
+    assert counted and all(0.0 <= r["acc"] <= 1.0 for r in counted)
+    assert set(result["oracle_grounding_acc_by_area"]) == set(by_area)
+    assert evaluate_perception.main(args) == 0
+    text = capsys.readouterr().out
+    assert "grounding_acc_by_area: <0.5%: " in text and "of " in text
+    assert "{" not in text.split("grounding_acc_by_area:")[1].splitlines()[0]
