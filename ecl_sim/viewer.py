@@ -1,4 +1,5 @@
-"""``ecl view TARGET [--save OUT.rrd] [--serve]``: watch an episode in the Rerun viewer.
+"""``ecl view TARGET [--save OUT.rrd] [--serve [--bind ADDR] [--port P] [--grpc-port Q]]``:
+watch an episode in the Rerun viewer.
 
 TARGET is one of
 
@@ -22,6 +23,10 @@ TARGET is one of
 
 By default the native viewer is spawned on the recording; ``save`` writes the ``.rrd``
 instead (no viewer); ``serve`` hosts the web viewer (``rerun --web-viewer``) and blocks.
+The served viewer listens on two ports, the web page's (``--port``, default 9090) and
+the gRPC server's that streams the recording to it (``--grpc-port``, default 9876), both
+on ``--bind`` (default ``127.0.0.1``: this machine only; ``0.0.0.0`` or ``::`` opens
+them to every network interface).
 
 Wire into ``tools/cli.py`` with :func:`add_arguments` and :func:`cmd_view` (importing
 this module is cheap: Rerun, OpenCV and the simulator load only when a view runs).
@@ -29,6 +34,7 @@ this module is cheap: Rerun, OpenCV and the simulator load only when a view runs
 
 from __future__ import annotations
 
+import ipaddress
 import json
 import os
 import shutil
@@ -38,6 +44,9 @@ import tempfile
 from pathlib import Path
 
 TRAJ_JSON = "traj_data.json"
+DEFAULT_BIND = "127.0.0.1"
+WEB_PORT = 9090
+GRPC_PORT = 9876
 
 
 class ViewError(RuntimeError):
@@ -241,8 +250,7 @@ def record_episode(episode: dict | str | Path, out, *, base: Path | None = None)
     h, w = int(size.get("height", 300)), int(size.get("width", 300))
     env = gym.make("ECLSim/Household-v0", width=w, height=h).unwrapped
     try:
-        if episode.get("task"):
-            options["task"] = episode["task"]
+        options["task"] = episode.get("task")  # null or absent: replayed without a task
         obs, info = env.reset(seed=episode.get("seed"), options=options)
         instruction = episode.get("instruction") or _task_text(episode.get("task"))
         with EpisodeRecorder(out, instruction, w, h, name=episode.get("name") or scene_id) as rec:
@@ -306,16 +314,23 @@ def build_recording(target, out) -> Path:
     return record_episode(target, out)
 
 
-def view(target, save=None, serve: bool = False, *, web_port: int = 9090,
-         grpc_port: int = 9876, bind: str = "0.0.0.0", block: bool = True):
+def view(target, save=None, serve: bool = False, *, web_port: int = WEB_PORT,
+         grpc_port: int = GRPC_PORT, bind: str = DEFAULT_BIND, block: bool = True):
     """Open ``target`` in Rerun (see the module docstring).
 
     * ``save``: write the recording there and return its path (no viewer unless
       ``serve``).
-    * ``serve``: host the web viewer on ``http://<host>:web_port`` (blocks until
-      interrupted when ``block``; else returns the :class:`subprocess.Popen`).
+    * ``serve``: host the web viewer on ``http://<bind>:web_port`` and its gRPC server
+      on ``grpc_port``, both bound to ``bind`` (blocks until interrupted when ``block``;
+      else returns the :class:`subprocess.Popen`).
     * neither: spawn the native viewer (detached) and return the recording's path.
+
+    Raises :class:`ViewError` for a bad target, ``bind`` address or port.
     """
+    if serve:
+        bind = check_bind(bind)
+        check_port("web_port", web_port)
+        check_port("grpc_port", grpc_port)
     kind = target_kind(target)
     if kind == "rrd" and save is None:
         path = Path(target)
@@ -329,6 +344,9 @@ def view(target, save=None, serve: bool = False, *, web_port: int = 9090,
         args = cmd + ["--web-viewer", "--bind", bind, "--web-viewer-port", str(web_port),
                       "--port", str(grpc_port), str(path)]
         host = _host(bind)
+        if ipaddress.ip_address(bind).is_unspecified:
+            print(f"warning: --bind {bind} serves the recording to every network interface",
+                  file=sys.stderr)
         print(f"serving {path}: open http://{host}:{web_port}/?url=rerun%2Bhttp%3A%2F%2F"
               f"{host}%3A{grpc_port}%2Fproxy (Ctrl-C to stop)", file=sys.stderr)
         proc = subprocess.Popen(args, start_new_session=True)  # own group: stopped as one
@@ -371,8 +389,27 @@ def _wait(proc: subprocess.Popen) -> None:
             signal.signal(signal.SIGTERM, previous)
 
 
+def check_bind(bind) -> str:
+    """``bind`` as a normalised IP address string; raises :class:`ViewError` naming it."""
+    try:
+        return str(ipaddress.ip_address(str(bind).strip("[]")))
+    except ValueError:
+        raise ViewError(f"--bind: expected an IP address such as 127.0.0.1, ::1 or 0.0.0.0, "
+                        f"got {bind!r}") from None
+
+
+def check_port(name: str, port) -> int:
+    """A TCP port 1..65535; raises :class:`ViewError` naming ``name``."""
+    if isinstance(port, bool) or not isinstance(port, int) or not 1 <= port <= 65535:
+        raise ViewError(f"{name}: expected a TCP port 1..65535, got {port!r}")
+    return port
+
+
 def _host(bind: str) -> str:
-    return "localhost" if bind in ("0.0.0.0", "::", "") else bind
+    """The address a browser on this machine uses to reach a server bound to ``bind``."""
+    if ipaddress.ip_address(bind).is_unspecified:
+        return "localhost"
+    return f"[{bind}]" if ":" in bind else bind
 
 
 def add_arguments(parser) -> None:
@@ -382,14 +419,24 @@ def add_arguments(parser) -> None:
     parser.add_argument("--save", metavar="OUT.rrd", default=None,
                         help="write the recording to OUT.rrd instead of opening a viewer")
     parser.add_argument("--serve", action="store_true",
-                        help="serve the web viewer (http://localhost:PORT) instead of the "
-                             "native viewer")
-    parser.add_argument("--port", type=int, default=9090, help="web viewer port (--serve)")
+                        help="serve the web viewer (http://ADDR:PORT, ADDR from --bind) "
+                             "instead of the native viewer")
+    parser.add_argument("--bind", metavar="ADDR", default=DEFAULT_BIND,
+                        help="IP address the served viewer listens on (--serve); default "
+                             f"{DEFAULT_BIND}, this machine only; 0.0.0.0 or :: for every "
+                             "network interface")
+    parser.add_argument("--port", "--web-port", dest="port", type=int, default=WEB_PORT,
+                        help=f"web viewer HTTP port (--serve; default {WEB_PORT})")
+    parser.add_argument("--grpc-port", type=int, default=GRPC_PORT,
+                        help="gRPC port the web viewer streams the recording from "
+                             f"(--serve; default {GRPC_PORT})")
 
 
 def cmd_view(args) -> None:
-    """Run ``ecl view`` from parsed arguments; raises :class:`ViewError` on a bad target."""
-    path = view(args.target, save=args.save, serve=args.serve, web_port=args.port)
+    """Run ``ecl view`` from parsed arguments; raises :class:`ViewError` on a bad target,
+    address or port."""
+    path = view(args.target, save=args.save, serve=args.serve, web_port=args.port,
+                grpc_port=args.grpc_port, bind=args.bind)
     if args.save:
         print(path)
 
