@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ecl_sim.catalog import CATALOG
+from ecl_sim.language_rooms import Room, relation_classes, room_from
 from ecl_sim.programs import ACTIONS
 from ecl_sim.splits import SEEN_SPLITS, SPLITS, UNSEEN_SPLITS  # noqa: F401 (public)
 from ecl_sim.tasks import TASK_TYPES
@@ -93,17 +94,18 @@ _NOUNS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "Towel": (("towel", "bath towel", "big towel"), ()),
     "TissueBox": (("tissue box", "box of tissues", "tissues"), ("kleenex",)),
     "CounterTop": (("counter", "countertop", "counter top", "kitchen counter", "island",
-                    "kitchen island"), ("worktop",)),
+                    "kitchen island", "bathroom counter", "vanity"), ("worktop",)),
     "DiningTable": (("table", "dining table", "kitchen table"), ("dinner table",)),
-    "SinkBasin": (("sink", "sink basin", "basin"), ("washbasin",)),
+    "SinkBasin": (("sink", "sink basin", "basin", "kitchen sink", "bathroom sink"),
+                  ("washbasin",)),
     "Faucet": (("faucet", "tap"), ("spigot",)),
     "Fridge": (("fridge",), ("refrigerator",)),
     "Microwave": (("microwave", "oven"), ("microwave oven",)),
     "StoveBurner": (("stove", "burner", "stove burner", "stovetop"), ("cooktop",)),
     "Cabinet": (("cabinet", "cupboard", "storage cabinet", "cabinet under the sink",
-                 "cupboard below the sink"), ()),
-    "Drawer": (("drawer", "kitchen drawer", "drawer under the sink", "drawer below the counter"),
-               ()),
+                 "cupboard below the sink", "kitchen cabinet", "bathroom cabinet"), ()),
+    "Drawer": (("drawer", "kitchen drawer", "drawer under the sink", "drawer below the counter",
+                "bathroom drawer"), ()),
     "Shelf": (("shelf", "shelving"), ("ledge",)),
     "GarbageCan": (("garbage can", "trash can", "bin", "trash", "garbage", "trash bin",
                     "garbage bin"), ("wastebasket", "recycling bin")),
@@ -147,16 +149,19 @@ PLACE_ATTRIBUTES = ("white", "black", "brown", "grey", "wooden", "round", "squar
 
 
 def referring_details(task: dict, rng: np.random.Generator, location: str | None = None,
-                      rate: float = 0.5) -> dict:
+                      rate: float = 0.5, scene=None) -> dict:
     """Random referring detail for ``task``'s classes, as :func:`describe` takes it:
     each of object, movable receptacle and parent gets an attribute with chance
-    ``rate`` (:data:`OBJECT_ATTRIBUTES` / :data:`PLACE_ATTRIBUTES`); ``location`` (the
+    ``rate`` (:data:`OBJECT_ATTRIBUTES` / :data:`PLACE_ATTRIBUTES`, less those that
+    name another room: no "kitchen drawer" in a bathroom; the room is ``scene``'s, as
+    :func:`describe` takes it, or the one the task's classes imply); ``location`` (the
     class the object starts in) is passed on for the object. For training text only:
     the attributes are invented, not read from a scene."""
     out: dict[str, dict] = {}
-    obj = task.get("object_target")
+    room = room_from(scene, [task.get(k) for k in _TASK_CLASS_FIELDS if task.get(k) in CATALOG])
+    places = tuple(a for a in PLACE_ATTRIBUTES if room.fits(a))
     for key, pool in (("object_target", OBJECT_ATTRIBUTES), ("mrecep_target", OBJECT_ATTRIBUTES),
-                      ("parent_target", PLACE_ATTRIBUTES)):
+                      ("parent_target", places)):
         cls = task.get(key)
         if cls is None or cls in out:
             continue
@@ -168,6 +173,9 @@ def referring_details(task: dict, rng: np.random.Generator, location: str | None
         if d:
             out[cls] = d
     return out
+
+
+_TASK_CLASS_FIELDS = ("object_target", "parent_target", "mrecep_target", "toggle_target")
 
 
 def _slice_nouns(cls: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
@@ -184,13 +192,18 @@ def _noun_table(cls: str) -> tuple[tuple[str, ...], tuple[str, ...]]:
     raise ValueError(f"class {cls!r} has no phrases")  # caught by _check_pools at import
 
 
-def object_phrases(cls: str, split: str = "train") -> list[str]:
+def object_phrases(cls: str, split: str = "train", scene=None) -> list[str]:
     """The noun phrases the grammar may use for ``cls`` in ``split`` (unseen splits add
-    the unseen-only phrases)."""
+    the unseen-only phrases): in any room, or, given ``scene`` (as :func:`describe`
+    takes it), those that fit that room (no "kitchen island" in a bathroom)."""
     _check_split(split)
     _check_class(cls, "cls")
     shared, unseen = _noun_table(cls)
-    return list(shared + unseen) if split in UNSEEN_SPLITS else list(shared)
+    phrases = list(shared + unseen) if split in UNSEEN_SPLITS else list(shared)
+    if scene is None:
+        return phrases
+    room = room_from(scene, [])
+    return [p for p in phrases if room.fits(p)]
 
 
 VOCABULARY: dict[str, tuple[str, ...]] = {
@@ -473,6 +486,13 @@ _WITH_OBJ = ("with {a_obj} {in_it_m}", "containing {a_obj}", "holding {a_obj}",
 # Where a receptacle is, by a landmark fixture: "the drawer to the left of the stove".
 _LANDMARK_RELATIONS = ("next to", "by", "beside", "near", "to the left of", "to the right of",
                        "left of", "under", "below", "above", "across from", "opposite")
+_VERTICAL_RELATIONS = ("under", "below", "above")
+_SIDE_RELATIONS = tuple(r for r in _LANDMARK_RELATIONS if r not in _VERTICAL_RELATIONS)
+# (receptacle, landmark) pairs a vertical relation fits: cupboards and drawers sit under
+# counters and what stands on them, wall cabinets above.
+_STACKED = {(r, m) for r in ("Cabinet", "Drawer")
+            for m in ("SinkBasin", "StoveBurner", "CounterTop", "Microwave", "CoffeeMachine",
+                      "Toaster")}
 _LANDMARKS = ("SinkBasin", "StoveBurner", "Fridge", "Microwave", "CoffeeMachine", "Toaster",
               "Toilet", "BathtubBasin", "CounterTop", "DiningTable", "GarbageCan", "Cabinet")
 
@@ -526,6 +546,7 @@ _SIDES = (" on your left", " on your right", " ahead", " in front of you", " to 
 _STEP_PREFIX = ("then ", "next, ", "now ", "after that, ")
 
 _HOLDERS = ("TowelHolder", "HandTowelHolder", "ToiletPaperHanger")  # things hang on these
+_DOORLESS = {"Drawer"}  # openable, but "close the door" would be wrong
 # Receptacles things go *in*; everything else takes "on".
 _IN_RECEPTACLES = {"Fridge", "Microwave", "Cabinet", "Drawer", "SinkBasin", "GarbageCan",
                    "BathtubBasin", "Bowl", "Mug", "Cup", "Pot", "Pan", "CoffeeMachine"}
@@ -648,6 +669,13 @@ def _weighted(rng: np.random.Generator, pairs):
     return pairs[-1][0]
 
 
+def _for_doors(templates: tuple[str, ...], cls: str) -> tuple[str, ...]:
+    """``templates`` less those that speak of a door, for a class without one (a drawer)."""
+    if cls not in _DOORLESS:
+        return templates
+    return tuple(t for t in templates if not re.search(r"\bdoor\b", t)) or templates
+
+
 def _prep_kind(cls: str) -> str:
     return "in" if cls in _IN_RECEPTACLES else "on"
 
@@ -679,9 +707,9 @@ class _Realiser:
     goal and the steps call each thing the same way."""
 
     def __init__(self, task: _Task, plan: list[dict], rng: np.random.Generator,
-                 unseen: bool, details: dict):
+                 unseen: bool, details: dict, room: Room = Room()):
         self.task, self.plan, self.rng, self.unseen = task, plan, rng, unseen
-        self.details = details
+        self.details, self.room = details, room
         self._nouns: dict[str, str] = {}
         self._detail: dict[str, tuple[str | None, str | None]] = {}
         self.source = self._source()
@@ -732,6 +760,7 @@ class _Realiser:
         if cls not in self._nouns:
             shared, unseen = _noun_table(cls)
             options = shared + unseen if self.unseen else shared
+            options = tuple(p for p in options if self.room.fits(p)) or options
             if self.task.two and cls == self.task.obj:
                 options = tuple(p for p in options if plural(p)) or options
             self._nouns[cls] = self._distinct(_pick(self.rng, options), options)
@@ -751,7 +780,10 @@ class _Realiser:
             if d is None and cls == self.task.obj and self.task.whole:
                 d = self.details.get(self.task.whole)
             use = bool(d) and self.rng.random() < DETAIL_RATE
-            self._detail[cls] = (d.get("color"), d.get("location")) if use else (None, None)
+            colour = d.get("color") if use else None
+            if colour is not None and not self.room.fits(colour):
+                colour = None  # "the kitchen drawer" in a bathroom
+            self._detail[cls] = (colour, d.get("location") if use else None)
         return self._detail[cls]
 
     # --- noun phrases --------------------------------------------------------------------
@@ -777,14 +809,20 @@ class _Realiser:
 
     def landmark(self, cls: str) -> str:
         """Sometimes " next to the sink": a fixture near ``cls`` that is none of the task's
-        classes (so the parser learns that the first noun is the receptacle)."""
+        classes (so the parser learns that the first noun is the receptacle) and that the
+        room has (or, with no scene, may have)."""
         if self.rng.random() >= LANDMARK_RATE:
             return ""
         t = self.task
         taken = {t.obj, t.whole, t.parent, t.mrecep, t.toggle, self.source}
-        options = [c for c in _LANDMARKS if c not in taken]
+        options = [c for c in _LANDMARKS if c not in taken and self.room.has(c)]
+        if not options:
+            return ""
         relation = _pick(self.rng, _LANDMARK_RELATIONS)
-        return f" {relation} {self.the_place(_pick(self.rng, options))}" if options else ""
+        mark = _pick(self.rng, options)
+        if relation in _VERTICAL_RELATIONS and (cls, mark) not in _STACKED:
+            relation = _pick(self.rng, _SIDE_RELATIONS)  # no "the counter above the tub"
+        return f" {relation} {self.the_place(mark)}"
 
     def place_phrase(self, cls: str | None, lead: str) -> str:
         """"from the counter" (lead="from") or "on the counter" (lead="at"); "" if unknown."""
@@ -994,7 +1032,8 @@ class _Realiser:
         return out
 
     def step_simple(self, key: str, target: str) -> str:
-        return self.fill(_pick(self.rng, _STEPS[key]), the_target=self.np(target, True))
+        return self.fill(_pick(self.rng, _for_doors(_STEPS[key], target)),
+                         the_target=self.np(target, True))
 
     def step_goto(self, target: str) -> str:
         if CATALOG[target].kind != "fixture":
@@ -1036,7 +1075,7 @@ class _Realiser:
         elif _prep_kind(rec) == "on" and self.rng.random() < 0.25:
             key = "put_surface"
         the_obj = self.np(target, True)
-        return self.fill(_pick(self.rng, _STEPS[key]), the_obj=the_obj,
+        return self.fill(_pick(self.rng, _for_doors(_STEPS[key], rec)), the_obj=the_obj,
                          it="it" if just_handled else the_obj, the_recep=self.the_place(rec),
                          prep=self.prep(rec), it_recep="it")
 
@@ -1121,7 +1160,7 @@ def _maybe_typo(text: str, rng: np.random.Generator) -> str:
 # --------------------------------------------------------------------------------------
 
 def describe(task: dict, plan: list[dict], rng: np.random.Generator, split: str = "train",
-             details: dict | None = None) -> dict:
+             details: dict | None = None, scene=None) -> dict:
     """Goal and step language for one task.
 
     Args:
@@ -1132,26 +1171,40 @@ def describe(task: dict, plan: list[dict], rng: np.random.Generator, split: str 
         rng: the only source of randomness; equal states give equal text.
         split: unseen splits (``UNSEEN_SPLITS``) may use the unseen-only pool.
         details: optional ``{cls: {"color": str, "location": cls}}`` referring detail.
+        scene: the room the task is in, so that names, landmarks and attributes fit it
+            (no "kitchen island" in a bathroom, no "by the stove" where there is none):
+            a :class:`~ecl_sim.spec.SceneSpec` or its
+            :func:`~ecl_sim.language_rooms.scene_summary`. None: the room type the
+            task's classes imply, if any, with anything that room type may hold.
 
     Returns:
         ``{"task_desc": str, "high_descs": [str, one per subgoal]}``.
 
     Raises:
         ValueError: naming the bad field (``task_type``, ``object_target``,
-            ``plan[2].target``, ``split``, ``details[Apple].location`` ...).
+            ``plan[2].target``, ``split``, ``details[Apple].location``,
+            ``scene.room_type`` ...).
     """
     parsed = _parse_task(task)
     _check_split(split)
     details = _check_details(details)
     plan = _check_plan(plan)
+    room = room_from(scene, _named_classes(parsed, plan))
     # Typos come from their own stream so they never shift the words drawn after them.
     typo_rng = np.random.default_rng(int(rng.integers(2**63)))
-    r = _Realiser(parsed, plan, rng, split in UNSEEN_SPLITS, details)
+    r = _Realiser(parsed, plan, rng, split in UNSEEN_SPLITS, details, room)
     goal_text, shape = r.goal()
     goal = _maybe_typo(_finish(goal_text, rng, casual=shape == "terse"), typo_rng)
     steps = [_maybe_typo(_finish(r.step_prefix() + s, rng, exclaim=False), typo_rng)
              for s in r.steps()]
     return {"task_desc": goal, "high_descs": steps}
+
+
+def _named_classes(task: _Task, plan: list[dict]) -> list[str]:
+    """Every class the task and its plan name (all of them are in the room)."""
+    named = [task.obj, task.whole, task.parent, task.mrecep, task.toggle]
+    named += [c for sg in plan for c in (sg["target"], sg.get("receptacle"))]
+    return list(dict.fromkeys(c for c in named if c is not None))
 
 
 # --------------------------------------------------------------------------------------
@@ -1189,9 +1242,22 @@ def _unseen_templates() -> list[str]:
             + [t for ts in (*_UNSEEN_WRAPPERS.values(), *_UNSEEN_STEPS.values()) for t in ts])
 
 
+def _check_rooms() -> None:
+    """Every class has a seen phrase in every room it may be in (and, if it may be in
+    any room, one that fits wherever it is); every reference point is known."""
+    for c, info in CATALOG.items():
+        for phrase in VOCABULARY[c]:
+            relation_classes(phrase)  # raises for an unknown reference point
+        rooms = [Room(r) for r in info.room_types] + [Room(None)]
+        for room in rooms:
+            if room.has(c) and not any(room.fits(p) for p in _noun_table(c)[0]):
+                raise AssertionError(f"class {c} has no seen phrase for room {room.room_type}")
+
+
 def _check_pools() -> None:
     for c in CATALOG:
         _noun_table(c)
+    _check_rooms()
     for t in _unseen_templates():
         if not any(m in t.lower() for m in _UNSEEN_MARKERS):
             raise AssertionError(f"unseen-only template {t!r} has none of _UNSEEN_MARKERS")
