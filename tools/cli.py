@@ -280,6 +280,9 @@ def build_parser() -> argparse.ArgumentParser:
                                               brief=not a.json))
     add_command(sub, "evaluate", "closed-loop evaluation of an agent on splits",
                 evaluate_cmd.add_arguments, func=evaluate_cmd.run)
+    from tools import diagnose
+    add_command(sub, "diagnose", "why episodes failed (funnel: seen, proposed, grounded, "
+                "mapped, reached, acted)", diagnose.add_arguments)
     add_command(bench, "parser", "parser latency, single and batched",
                 parse_cmd.add_bench_arguments, func=parse_cmd.run_bench)
     from tools import bench_agent
