@@ -327,3 +327,94 @@ def test_in_image_agrees_with_projecting_each_point(make_env):
                           float(rng.choice([-30, 0, 30, 60])))
         expected = [sim._project(q, pose) is not None for q in points]
         assert sim.in_image(points, pose).tolist() == expected
+
+
+# --- render_mode, the default task, the privileged record ----------------------------------
+
+def test_render_follows_render_mode():
+    assert HouseholdEnv.metadata["render_modes"] == ["rgb_array"]
+    with pytest.raises(ValueError, match="render_mode"):
+        HouseholdEnv(render_mode="human")
+    scene = find_scene()
+    quiet = HouseholdEnv(scene=scene, width=64, height=64)
+    frames = HouseholdEnv(scene=scene, width=64, height=64, render_mode="rgb_array")
+    try:
+        assert frames.render() is None  # nothing to show before reset
+        obs, _ = frames.reset(seed=0)
+        assert np.array_equal(frames.render(), obs["rgb"])
+        obs, *_ = frames.step("RotateLeft")
+        assert np.array_equal(frames.render(), obs["rgb"])
+        quiet.reset(seed=0)
+        assert quiet.render() is None
+    finally:
+        quiet.close()
+        frames.close()
+
+
+def test_reset_without_a_task_option_samples_one_from_the_seed():
+    from ecl_sim.splits import load_scene
+    from ecl_sim.tasks import sample_task
+    scene = find_scene()
+    spec = load_scene(scene)
+    env = HouseholdEnv(scene=scene, width=64, height=64)
+    try:
+        for seed in (0, 1, 2):  # the first computes the scene's feasible tasks, then cached
+            _, info = env.reset(seed=seed)
+            task = info["privileged"]["task"]
+            assert task == sample_task(spec, np.random.default_rng(seed)), seed
+            assert info["privileged"]["goal_conditions"][1] > 0  # reward can move
+        assert env.reset(seed=1, options={"task": "sample"})[1]["privileged"]["task"] == \
+            sample_task(spec, np.random.default_rng(1))
+        _, info = env.reset(seed=1, options={"task": None})  # explicitly none
+        assert info["privileged"]["task"] is None
+        assert info["privileged"]["goal_conditions"] == [0, 0]
+        assert env.step("RotateLeft")[1] == 0.0
+        with pytest.raises(ValueError, match=r"options\['task'\].*'smaple'"):
+            env.reset(seed=0, options={"task": "smaple"})
+        with pytest.raises(TypeError, match=r"options\['task'\].*int"):
+            env.reset(seed=0, options={"task": 3})
+        with pytest.raises(ValueError, match="task.task_type"):
+            env.reset(seed=0, options={"task": {"object_target": "Apple"}})
+    finally:
+        env.close()
+
+
+def test_same_seed_same_scene_and_task_from_the_split():
+    env = HouseholdEnv(width=64, height=64)
+    try:
+        picks = [(p["scene_id"], p["task"]) for p in
+                 (env.reset(seed=s)[1]["privileged"] for s in (7, 8, 7))]
+    finally:
+        env.close()
+    assert picks[0] == picks[2] and picks[0][1] is not None
+
+
+def test_privileged_record_reads_like_a_dict_pickles_and_compares():
+    import pickle
+
+    from ecl_sim.env import Privileged
+    env = HouseholdEnv(scene=find_scene(), width=64, height=64)
+    try:
+        _, info = env.reset(seed=0)
+    finally:
+        env.close()
+    priv = info["privileged"]
+    assert isinstance(priv, Privileged) and not isinstance(priv, dict)
+    assert set(priv) == {"scene_id", "agent", "target", "instances", "state", "task",
+                         "goal_conditions", "navigable"}
+    nav = priv["navigable"]
+    assert nav["free"].dtype == bool and nav["free"].any() and priv.get("target") is None
+    copy = pickle.loads(pickle.dumps(priv))
+    assert copy == priv and dict(copy).keys() == priv.keys()
+    copy["navigable"]["free"][0, 0] = not copy["navigable"]["free"][0, 0]
+    assert copy != priv
+    with pytest.raises(TypeError):
+        priv["task"] = None  # read-only
+    off = HouseholdEnv(scene=find_scene(), width=64, height=64, privileged=False)
+    try:
+        _, info = off.reset(seed=0, options={"task": None})
+        assert "privileged" not in info and "privileged" not in off.step("RotateLeft")[4]
+    finally:
+        off.close()
+    with pytest.raises(TypeError, match="privileged"):
+        HouseholdEnv(privileged="no")
