@@ -61,15 +61,21 @@ def record_splits(agent_dir: Path) -> list[str]:
     return [s for s in SPLITS if any((agent_dir / s).glob("[0-9]*.json"))]
 
 
+# failure records of episodes that never ran to their end (ecl_sim.evaluation writes them
+# for a crashed or unavailable episode): no action log to diagnose
+NOT_RUN = ("crashed", "unavailable")
+
+
 def failed_records(agent_dir: Path, split: str, limit: int | None = None) -> list[Path]:
-    """Paths of the failed episode records of ``split``, in episode order."""
+    """Paths of the records of ``split`` whose episode the agent ran and failed, in
+    episode order (crashed or unavailable episodes left out)."""
     paths = []
     for path in sorted((agent_dir / split).glob("[0-9]*.json")):
         try:
             record = json.loads(path.read_text())
         except json.JSONDecodeError as e:
             raise ValueError(f"{path}: not a valid episode record ({e})") from None
-        if not record.get("success", False):
+        if not record.get("success", False) and record.get("status") not in NOT_RUN:
             paths.append(path)
     return paths if limit is None else paths[:limit]
 

@@ -85,3 +85,19 @@ def test_clear_errors(tmp_path, tiny_run, capsys):
     assert "no learned agent" in error("--run", str(tmp_path / "expert_run"))
     assert "the expert has neither" in error("--run", str(tmp_path / "expert_run"),
                                              "--agent", "expert")
+
+
+def test_only_episodes_the_agent_ran_and_failed_are_re_run(tmp_path):
+    from tools.diagnose import failed_records
+    split = tmp_path / "ecl" / "valid_seen"
+    split.mkdir(parents=True)
+    for i, rec in enumerate([{"success": False}, {"success": True},
+                             {"success": False, "status": "crashed"},
+                             {"success": False, "status": "unavailable"}, {"success": False}]):
+        (split / f"{i:04d}.json").write_text(json.dumps(rec))
+    assert [p.name for p in failed_records(tmp_path / "ecl", "valid_seen")] == \
+        ["0000.json", "0004.json"]
+    assert len(failed_records(tmp_path / "ecl", "valid_seen", limit=1)) == 1
+    (split / "0005.json").write_text("{not json")
+    with pytest.raises(ValueError, match="0005.json: not a valid episode record"):
+        failed_records(tmp_path / "ecl", "valid_seen")
