@@ -14,7 +14,9 @@ slice, and the tools and appliances its subgoals use) the stages are:
   class among the first three / first;
 * ``mapped`` -- the map holds an instance of the class at least
   :data:`ecl_agent.executor.MIN_INSTANCE_PROB` likely (what the executor goes to) within
-  :data:`MAP_MARGIN` of the true instance's points;
+  :data:`MAP_MARGIN` of the true instance's points (the true depth back-projected from
+  the agent's pose); each trace also keeps how near the map came (``map_gap``) and when
+  it first held the class anywhere (``mapped_anywhere``: a false or misplaced one);
 * ``reached`` -- an instance was in view within the simulator's reach
   (:data:`ecl_sim.actions.INTERACT_DISTANCE`, camera to its nearest visible point);
 * ``acted`` -- the recorded episode holds an interaction whose target was of the class.
@@ -153,6 +155,12 @@ def mapped_score(points: np.ndarray, instances: list[dict],
     return max(near) if near else None
 
 
+def map_gap(points: np.ndarray, instances: list[dict]) -> float:
+    """Metres from ``points`` to the nearest of the mapped ``instances``' boxes (inf
+    without instances): how far off the map holds the class when it holds it elsewhere."""
+    return min((box_distance(points, i["bbox"]) for i in instances), default=math.inf)
+
+
 # --- per-object traces ----------------------------------------------------------------
 
 @dataclass
@@ -168,6 +176,8 @@ class ObjectTrace:
     best_iou: float = 0.0  # best IoU of a proposal with an instance in view
     best_rank: int | None = None  # best rank of the class on a proposal with IoU >= 0.5
     map_score: float | None = None  # best score of a mapped instance over a true one
+    map_gap: float = math.inf  # metres from a true instance in view to the nearest mapped one
+    mapped_anywhere: int | None = None  # first step the map held the class anywhere
     acted_rerun: bool = False  # the re-run also acted on the class
 
     def passed(self, stage: str, step: int) -> None:
@@ -183,6 +193,8 @@ class ObjectTrace:
                 else round(self.min_distance, 4),
                 "best_iou": round(self.best_iou, 4), "best_rank": self.best_rank,
                 "map_score": None if self.map_score is None else round(self.map_score, 4),
+                "map_gap": None if math.isinf(self.map_gap) else round(self.map_gap, 4),
+                "mapped_anywhere": self.mapped_anywhere,
                 "acted_rerun": self.acted_rerun}
 
 
@@ -211,7 +223,12 @@ class FunnelWatch:
             for i in ids[cls]:
                 if i in present:
                     self._instance(trace, inst == i, obs["depth"], agent)
+            if trace.mapped_anywhere is None and self._mapped(agent, cls):
+                trace.mapped_anywhere = self.step
         self.step += 1
+
+    def _mapped(self, agent, cls: str) -> list[dict]:
+        return agent.map.instances(cls, min_prob=self.min_prob)
 
     def _instance(self, trace: ObjectTrace, mask: np.ndarray, depth: np.ndarray,
                   agent) -> None:
@@ -245,8 +262,9 @@ class FunnelWatch:
     def _mapping(self, trace: ObjectTrace, mask: np.ndarray, depth: np.ndarray,
                  agent) -> None:
         points = true_points(depth, mask, agent.rays, agent.tracker.camera_pose())
-        score = mapped_score(points, agent.map.instances(trace.cls, min_prob=self.min_prob),
-                             self.margin)
+        mapped = self._mapped(agent, trace.cls)
+        trace.map_gap = min(trace.map_gap, map_gap(points, mapped))
+        score = mapped_score(points, mapped, self.margin)
         if score is None:
             return
         trace.map_score = score if trace.map_score is None else max(trace.map_score, score)
@@ -287,6 +305,24 @@ def count_stages(traces: list[dict]) -> dict:
     return {"objects": len(traces), "passed": passed, "funnel": funnel}
 
 
+def lost_at(traces: list[dict]) -> dict:
+    """Per stage, the objects the funnel lost there (passed every stage before it, not
+    it): ``{stage: {"n", "median_max_area", "median_min_distance"}}`` (medians over those
+    ever seen; None when none was), the objects that passed every stage under ``"none"``."""
+    groups: dict[str, list[dict]] = {s: [] for s in (*STAGES, "none")}
+    for t in traces:
+        groups[next((s for s in STAGES if s not in t["first"]), "none")].append(t)
+
+    def median(values):
+        values = [v for v in values if v is not None]
+        return float(np.median(values)) if values else None
+
+    return {s: {"n": len(g),
+                "median_max_area": median([t["max_area"] for t in g if "seen" in t["first"]]),
+                "median_min_distance": median([t["min_distance"] for t in g])}
+            for s, g in groups.items()}
+
+
 def summarize(episodes: list[dict]) -> dict:
     """A split's funnel over its diagnosed episodes (:func:`diagnose_episode` results):
     all objects, and per role; how many re-runs differed from their record."""
@@ -295,7 +331,7 @@ def summarize(episodes: list[dict]) -> dict:
     return {"episodes": len(episodes),
             "mismatched": sum(e["mismatch"] is not None for e in episodes),
             "rerun_succeeded": sum(bool(e["rerun_success"]) for e in episodes),
-            **count_stages(traces),
+            **count_stages(traces), "lost_at": lost_at(traces),
             "by_role": {r: count_stages([t for t in traces if t["role"] == r]) for r in roles}}
 
 

@@ -191,7 +191,18 @@ def format_table(summary: dict) -> str:
             byr = summary["by_role"][r]
             row += f" {byr['funnel'][s]:>4d}/{byr['objects']:<4d}"
         lines.append(row)
+    lost = [f"{s} {r['n']}{_lost_detail(r)}" for s, r in summary["lost_at"].items() if r["n"]]
+    lines.append("lost at: " + "; ".join(lost))
     return "\n".join(lines)
+
+
+def _lost_detail(row: dict) -> str:
+    parts = []
+    if row["median_max_area"] is not None:
+        parts.append(f"median max area {100 * row['median_max_area']:.2f} %")
+    if row["median_min_distance"] is not None:
+        parts.append(f"nearest {row['median_min_distance']:.2f} m")
+    return f" ({', '.join(parts)})" if parts else ""
 
 
 def format_funnel(out: dict) -> str:

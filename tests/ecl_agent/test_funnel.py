@@ -104,6 +104,8 @@ def test_geometry_of_true_points_and_boxes():
     assert fn.mapped_score(pts, [{"score": 0.6, "bbox": (2.5, -1, 0, 3, 1, 2)},
                                  {"score": 0.9, "bbox": (5, 5, 0, 6, 6, 1)}], 0.5) == 0.6
     assert fn.mapped_score(pts, [], 0.5) is None
+    assert fn.map_gap(pts, [{"score": 0.9, "bbox": (5, -1, 0, 6, 1, 2)}]) == pytest.approx(3.0)
+    assert math.isinf(fn.map_gap(pts, []))
 
 
 def test_stages_of_a_scripted_episode_and_their_funnel():
@@ -124,13 +126,17 @@ def test_stages_of_a_scripted_episode_and_their_funnel():
     watch.observe(obs, info, agent)
 
     # frame 1: the apple 1 m away, grounded Apple; the map holds an Apple near its true
-    # points (score 0.6) and a CounterTop only 0.3 likely (below the executor's 0.45)
+    # points (score 0.6), a CounterTop only 0.3 likely (below the executor's 0.45), a
+    # Fridge 1 m off the true one and a Mug (out of view) somewhere
     obs, info = frame(apple_depth=1.0)
     pts = fn.true_points(obs["depth"], apple, RAYS, POSE)
     cpts = fn.true_points(obs["depth"], counter, RAYS, POSE)
+    fpts = fn.true_points(obs["depth"], obs["instance"] == 4, RAYS, POSE)
     agent = agent_with([apple], [probs_row(Apple=0.9, Tomato=0.1)],
                        held=[("Apple", 0.6, box_around(pts, 0.1)),
-                             ("CounterTop", 0.3, box_around(cpts))])
+                             ("CounterTop", 0.3, box_around(cpts)),
+                             ("Fridge", 0.9, box_around(fpts + [0.0, 0.0, 1.0])),
+                             ("Mug", 0.8, (9, 9, 0, 9.1, 9.1, 0.1))])
     watch.observe(obs, info, agent)
     assert ("CounterTop", fn.MIN_INSTANCE_PROB) in agent.map.asked
 
@@ -146,10 +152,14 @@ def test_stages_of_a_scripted_episode_and_their_funnel():
     assert t["Apple"]["max_area"] == pytest.approx(16 / 400)
     assert t["Apple"]["min_distance"] == pytest.approx(1.0, abs=0.2)
     assert t["Apple"]["best_rank"] == 0 and t["Apple"]["map_score"] == 0.6
+    assert t["Apple"]["map_gap"] == 0.0 and t["Apple"]["mapped_anywhere"] == 1
     assert t["CounterTop"]["first"] == {"parsed": 0, "seen": 0}
     assert 0 < t["CounterTop"]["best_iou"] < fn.IOU and t["CounterTop"]["map_score"] is None
+    assert t["CounterTop"]["map_gap"] is None and t["CounterTop"]["mapped_anywhere"] is None
     assert t["Mug"]["first"] == {} and t["Mug"]["min_distance"] is None
+    assert t["Mug"]["mapped_anywhere"] == 1 and t["Mug"]["map_gap"] is None
     assert t["Fridge"]["first"] == {"seen": 0} and t["Fridge"]["max_pixels"] == 1
+    assert t["Fridge"]["map_gap"] == pytest.approx(1.0) and t["Fridge"]["mapped_anywhere"] == 1
 
     counts = fn.count_stages(list(t.values()))
     assert counts["objects"] == 4
@@ -158,6 +168,12 @@ def test_stages_of_a_scripted_episode_and_their_funnel():
     # the fridge was seen but never parsed: the funnel loses it at the first stage
     assert counts["funnel"]["parsed"] == 2 and counts["funnel"]["seen"] == 2
     assert counts["funnel"]["proposed"] == 1 == counts["funnel"]["acted"]
+
+    lost = fn.lost_at(list(t.values()))
+    assert lost["parsed"]["n"] == 2 and lost["proposed"]["n"] == 1 and lost["none"]["n"] == 1
+    assert lost["parsed"]["median_max_area"] == pytest.approx(1 / 400)  # the fridge (seen)
+    assert lost["proposed"]["median_max_area"] == pytest.approx(0.5)    # the counter
+    assert lost["seen"]["n"] == 0 and lost["seen"]["median_min_distance"] is None
 
     episodes = [{"mismatch": None, "rerun_success": False, "objects": list(t.values())},
                 {"mismatch": 7, "rerun_success": True, "objects": [t["Apple"]]}]

@@ -64,7 +64,7 @@ def test_funnel_of_the_oracle_agents_failed_episode(tiny_run, capsys):
 
     text = format_funnel(out)  # what the command prints without --json
     assert "ecl-oracle valid_seen: 1 failed episodes re-run" in text
-    assert "grounded_top1" in text and "target" in text
+    assert "grounded_top1" in text and "target" in text and "lost at: " in text
 
 
 def test_clear_errors(tmp_path, tiny_run, capsys):
