@@ -18,6 +18,13 @@ traded for a distinct one (``AMBIGUOUS_AVOID``), so most text says which class i
 the goal's receptacle is sometimes placed by a landmark fixture ("the drawer next to the
 stove", ``LANDMARK_RATE``) so that a reader learns that the first noun is the receptacle.
 
+Names, landmarks and attributes fit the room (:mod:`ecl_sim.language_rooms`): given the
+scene (``describe(..., scene=spec)``), or else the room type the task's classes imply, a
+bathroom counter is never "the kitchen island" and no landmark is one the room lacks.
+As people do, a goal now and then leaves a step unsaid (the cooling, ``UNSAID_STATE_RATE``;
+the slicing, ``UNSAID_SLICE_RATE``) and an object goes by a looser name where nothing
+else in the room has it ("the cup" for a mug, ``LOOSE_RATE``).
+
 Example:
     >>> import numpy as np
     >>> task = {"task_type": "pick_clean_then_place_in_recep", "object_target": "Mug",
@@ -37,7 +44,7 @@ Example:
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -51,6 +58,10 @@ TYPO_RATE = 0.025     # fraction of sentences that get one character-level typo
 DETAIL_RATE = 0.35    # chance an object with given details is referred to by them
 AMBIGUOUS_AVOID = 0.6  # chance a drawn shared phrase ("lamp") is replaced by a distinct one
 LANDMARK_RATE = 0.12  # chance the goal's receptacle is placed by a landmark ("by the sink")
+# People leave out what the task makes obvious to them; chance that
+UNSAID_STATE_RATE = 0.06  # a heat / cool / clean goal never says so ("put an egg on the table")
+UNSAID_SLICE_RATE = 0.1   # a sliced-object goal names the whole ("put the apple in the fridge")
+LOOSE_RATE = 0.15  # an object goes by a looser name nothing else in the room has ("cup": a mug)
 
 # --------------------------------------------------------------------------------------
 # Lexicon: noun phrases per class, (phrases in every split, phrases only in unseen splits)
@@ -120,6 +131,14 @@ _NOUNS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
                            "paper holder", "toilet paper roller"), ("toilet roll holder",)),
     "DeskLamp": (("desk lamp", "lamp", "table lamp", "light"), ("reading lamp",)),
     "FloorLamp": (("floor lamp", "lamp", "standing lamp", "light"), ("tall lamp",)),
+}
+
+# Looser names people use for a class where nothing else in the room goes by them: a mug
+# is "the cup" in a kitchen with no cups, a ladle "the spoon" where there is no spoon.
+# Their words are all seen words (checked at import).
+LOOSE_NAMES: dict[str, tuple[str, ...]] = {
+    "Mug": ("cup",), "Ladle": ("spoon",), "Pot": ("pan",),
+    "SoapBottle": ("bottle",), "SprayBottle": ("bottle",), "WineBottle": ("bottle",),
 }
 
 # Slices are named after their whole ("slice of apple"); {n} is the whole's first noun.
@@ -208,6 +227,10 @@ def object_phrases(cls: str, split: str = "train", scene=None) -> list[str]:
 
 VOCABULARY: dict[str, tuple[str, ...]] = {
     c: tuple(_noun_table(c)[0] + _noun_table(c)[1]) for c in CATALOG}
+# Every class a loose name could be taken for: its owners in VOCABULARY and its loose users.
+_NAMED_BY: dict[str, tuple[str, ...]] = {
+    w: tuple(c for c in CATALOG if w in VOCABULARY[c] or w in LOOSE_NAMES.get(c, ()))
+    for ws in LOOSE_NAMES.values() for w in ws}
 
 # --- plurals and articles -----------------------------------------------------------
 
@@ -669,6 +692,12 @@ def _weighted(rng: np.random.Generator, pairs):
     return pairs[-1][0]
 
 
+def _loose_names(cls: str, room: Room) -> tuple[str, ...]:
+    """The looser names of ``cls`` that name nothing else the room has (or may have)."""
+    return tuple(w for w in LOOSE_NAMES.get(cls, ())
+                 if not any(room.has(other) for other in _NAMED_BY[w] if other != cls))
+
+
 def _for_doors(templates: tuple[str, ...], cls: str) -> tuple[str, ...]:
     """``templates`` less those that speak of a door, for a class without one (a drawer)."""
     if cls not in _DOORLESS:
@@ -763,7 +792,11 @@ class _Realiser:
             options = tuple(p for p in options if self.room.fits(p)) or options
             if self.task.two and cls == self.task.obj:
                 options = tuple(p for p in options if plural(p)) or options
-            self._nouns[cls] = self._distinct(_pick(self.rng, options), options)
+            loose = _loose_names(cls, self.room)
+            if loose and self.rng.random() < LOOSE_RATE:
+                self._nouns[cls] = _pick(self.rng, loose)
+            else:
+                self._nouns[cls] = self._distinct(_pick(self.rng, options), options)
         return self._nouns[cls]
 
     def _distinct(self, phrase: str, options: tuple[str, ...]) -> str:
@@ -917,7 +950,31 @@ class _Realiser:
 
     # --- goal ----------------------------------------------------------------------------
     def goal(self) -> tuple[str, str]:
-        """(goal sentence without final punctuation, the shape it was drawn as)."""
+        """(goal sentence without final punctuation, the shape it was drawn as); now and
+        then it leaves out a step, as people do (:data:`UNSAID_STATE_RATE`,
+        :data:`UNSAID_SLICE_RATE`)."""
+        said = self._said_task()
+        if said is self.task:
+            return self._goal()
+        full, self.task = self.task, said
+        self._slot_table = self._build_slot_table()
+        try:
+            return self._goal()
+        finally:
+            self.task = full
+            self._slot_table = self._build_slot_table()
+
+    def _said_task(self) -> _Task:
+        """The task as the goal will say it: sometimes without its state change (a
+        plain place task) or with the whole where the slice is meant."""
+        t = self.task
+        if t.state and self.rng.random() < UNSAID_STATE_RATE:
+            t = replace(t, task_type="pick_and_place_simple")
+        if t.whole and self.rng.random() < UNSAID_SLICE_RATE:
+            t = replace(t, obj=t.whole, whole=None)
+        return t
+
+    def _goal(self) -> tuple[str, str]:
         table = _GOAL_TEMPLATES[_FAMILY[self.task.task_type]]
         shape = _weighted(self.rng, _GOAL_SHAPES)
         held_out = self.unseen and self.rng.random() < _UNSEEN_TEMPLATE_RATE
@@ -1258,6 +1315,11 @@ def _check_pools() -> None:
     for c in CATALOG:
         _noun_table(c)
     _check_rooms()
+    seen_words = {w for c in CATALOG for p in _noun_table(c)[0] for w in p.split()}
+    for c, names in LOOSE_NAMES.items():
+        for name in names:
+            if not set(name.split()) <= seen_words:
+                raise AssertionError(f"loose name {name!r} of {c} brings a new word")
     for t in _unseen_templates():
         if not any(m in t.lower() for m in _UNSEEN_MARKERS):
             raise AssertionError(f"unseen-only template {t!r} has none of _UNSEEN_MARKERS")

@@ -13,8 +13,11 @@ both pools (a seen and an unseen split), and compares:
   removed) that the grammar produces anywhere in its generated text;
 * the most frequent human words it never produces;
 * sentence shapes, via the small rule-based :func:`classify_shape`, human vs grammar;
-* object phrases: for each task object a human names, whether ``object_phrases``
-  produces the human's word (aligned by the heuristic in :func:`_object_mentions`).
+* unsaid steps: how often a goal leaves out the state change or the slicing, human vs
+  grammar;
+* object phrases: for each task object a human names, whether ``object_phrases`` or
+  ``LOOSE_NAMES`` produces the human's word (aligned by the heuristic in
+  :func:`_object_mentions`).
 
 Example:
     >>> path = human_set_path()
@@ -31,7 +34,8 @@ from pathlib import Path
 import numpy as np
 
 from ecl_sim.catalog import CATALOG
-from ecl_sim.language import describe, object_phrases, plural, referring_details
+from ecl_sim.language import (LOOSE_NAMES, describe, object_phrases, plural,
+                              referring_details)
 
 HUMAN_SET = "alfred_valid_seen_human.json"
 SHAPES = ("imperative", "sequence", "gerund", "polite", "terse", "goal_first", "i_want", "other")
@@ -64,6 +68,16 @@ _CLAUSE_OPENERS = frozenset({"and", "then", "to", "while", "after", "before", "f
                              ","})
 _FINITE_MARKERS = frozenset({"should", "must", "needs", "need", "goes", "go", "belongs",
                              "belong", "has", "have", "is", "are", "be", "supposed"})
+
+# Word stems that say a task's state change, or its slicing, in a goal (the device counts:
+# "put it in the fridge for a while"); for the unsaid-step measure, independent of the grammar.
+_STATE_SAID = {
+    "pick_heat_then_place_in_recep": r"\b(heat|hot|warm|cook|microwav|toast|oven|stove|steam)",
+    "pick_cool_then_place_in_recep": r"\b(cool|cold|chill|frozen|freez|refrigerat|fridge|ice|icy)",
+    "pick_clean_then_place_in_recep": r"\b(clean|wash|rins|scrub|wet|sink|water|faucet|tap\b|"
+                                      r"spotless|polish|basin)",
+}
+_SLICE_SAID = r"\b(slic|cut|chop|piece|half|halves|section|wedge|chunk|segment)"
 
 # Words that describe or locate an object rather than name it (for aligning human nouns).
 _NON_OBJECT_WORDS = frozenset("""
@@ -261,9 +275,12 @@ def _role_classes(task: dict) -> dict[str, tuple[str, ...]]:
 
 
 def _phrase_forms(classes: tuple[str, ...]) -> list[str]:
+    """Every name the grammar gives these classes in some room: their phrases and their
+    looser names (:data:`ecl_sim.language.LOOSE_NAMES`, said where nothing else in the
+    room goes by them), with plurals."""
     forms = set()
     for cls in classes:
-        for p in object_phrases(cls, "valid_unseen"):
+        for p in object_phrases(cls, "valid_unseen") + list(LOOSE_NAMES.get(cls, ())):
             forms.update({p, plural(p) or p})
     return sorted(forms, key=len, reverse=True)
 
@@ -302,6 +319,26 @@ def _human_sentences(entry: dict) -> dict[str, list[str]]:
             "paraphrase": [s for s in entry.get("paraphrases", []) if s.strip()]}
 
 
+def _unsaid(task: dict) -> list[str]:
+    """Which of "state" / "slice" ``task`` has to say (for counting goals that do not)."""
+    return ((["state"] if task["task_type"] in _STATE_SAID else [])
+            + (["slice"] if task["object_sliced"] else []))
+
+
+def _count_unsaid(counts: Counter, task: dict, goal: str) -> None:
+    """Count ``goal`` under ("state", n) and ("state", unsaid), likewise "slice"."""
+    low = goal.lower()
+    for step in _unsaid(task):
+        pattern = _STATE_SAID[task["task_type"]] if step == "state" else _SLICE_SAID
+        counts[(step, "n")] += 1
+        counts[(step, "unsaid")] += not re.search(pattern, low)
+
+
+def _unsaid_rates(counts: Counter) -> dict[str, float]:
+    return {step: round(counts[(step, "unsaid")] / counts[(step, "n")], 4)
+            if counts[(step, "n")] else 0.0 for step in ("state", "slice")}
+
+
 def _coverage(tokens: Counter, vocabulary: set[str]) -> tuple[float, float]:
     """(token coverage, type coverage) of ``tokens`` by ``vocabulary``."""
     total = sum(tokens.values())
@@ -332,23 +369,25 @@ def _grammar_sample(used, samples_per_task: int, seed: int, details: bool = True
     parser's training text has them."""
     rng = np.random.default_rng(seed)
     vocab = {"seen": set(), "unseen": set(), "goal": set()}
-    shapes: Counter = Counter()
+    shapes, unsaid = Counter(), Counter()
     for _, task, plan in used:
         for pool, split in (("seen", "train"), ("unseen", "valid_unseen")):
             for _ in range(samples_per_task):
                 extra = referring_details(task, rng) if details else None
                 out = describe(task, plan, rng, split, details=extra)
                 shapes[classify_shape(out["task_desc"])] += 1
+                _count_unsaid(unsaid, task, out["task_desc"])
                 goal = tokenize(out["task_desc"])
                 vocab["goal"].update(goal)
                 vocab[pool].update(goal, *(tokenize(s) for s in out["high_descs"]))
-    return {"vocab": vocab, "all": vocab["seen"] | vocab["unseen"], "shapes": shapes}
+    return {"vocab": vocab, "all": vocab["seen"] | vocab["unseen"], "shapes": shapes,
+            "unsaid": unsaid}
 
 
 def _human_sample(used) -> dict:
     """Human content tokens by source, crowd sentence shapes, and object mentions."""
     tokens = {s: Counter() for s in SOURCES}
-    shapes, covered, missing = Counter(), Counter(), Counter()
+    shapes, covered, missing, unsaid = Counter(), Counter(), Counter(), Counter()
     for entry, task, _ in used:
         for source, sentences in _human_sentences(entry).items():
             for s in sentences:
@@ -356,9 +395,11 @@ def _human_sample(used) -> dict:
                 if source != "human":
                     continue
                 shapes[classify_shape(s)] += 1
+                _count_unsaid(unsaid, task, s)
                 for cls, words, ok in _object_mentions(s, task):
                     (covered if ok else missing)[(cls, words)] += 1
-    return {"tokens": tokens, "shapes": shapes, "covered": covered, "missing": missing}
+    return {"tokens": tokens, "shapes": shapes, "covered": covered, "missing": missing,
+            "unsaid": unsaid}
 
 
 def measure(human_path, samples_per_task: int = 20, seed: int = 0, details: bool = True) -> dict:
@@ -372,7 +413,10 @@ def measure(human_path, samples_per_task: int = 20, seed: int = 0, details: bool
     Headline figures (``token_coverage``, ``type_coverage``, ``missing_words``) are for
     the crowd-written
     instructions; ``by_source`` repeats them for the refined instruction and the
-    paraphrases; ``token_coverage_seen_pool`` counts only seen-split text."""
+    paraphrases; ``token_coverage_seen_pool`` counts only seen-split text;
+    ``unsaid_human`` / ``unsaid_grammar`` are the shares of goals for heat / cool / clean
+    tasks that never say the state change (``state``), and for sliced-object tasks that
+    never say the slicing (``slice``)."""
     entries = json.loads(Path(human_path).read_text())
     used, skipped = _usable(entries)
     grammar = _grammar_sample(used, samples_per_task, seed, details)
@@ -400,6 +444,8 @@ def measure(human_path, samples_per_task: int = 20, seed: int = 0, details: bool
             {w: n for w, n in crowd.items() if w not in vocab}).most_common(50)],
         "shape_distribution_human": _distribution(human["shapes"]),
         "shape_distribution_grammar": _distribution(grammar["shapes"]),
+        "unsaid_human": _unsaid_rates(human["unsaid"]),
+        "unsaid_grammar": _unsaid_rates(grammar["unsaid"]),
         "object_phrase_coverage": {
             "mentions": n_cov + n_miss,
             "covered": n_cov,
@@ -425,6 +471,8 @@ def format_report(result: dict) -> str:
         *(f"| token / type coverage, {s} | {v['token_coverage']:.3f} / {v['type_coverage']:.3f} |"
           for s, v in result["by_source"].items()),
         f"| object-phrase coverage | {oc['rate']:.3f} ({oc['covered']} of {oc['mentions']}) |",
+        *(f"| goals leaving the {k} unsaid, human / grammar | {result['unsaid_human'][k]:.3f} / "
+          f"{result['unsaid_grammar'][k]:.3f} |" for k in ("state", "slice")),
         "", "| sentence shape | human | grammar |", "|---|---|---|",
         *(f"| {s} | {result['shape_distribution_human'][s]:.3f} | "
           f"{result['shape_distribution_grammar'][s]:.3f} |" for s in SHAPES),

@@ -448,3 +448,71 @@ def test_gaps_the_human_set_showed_are_covered_in_the_seen_pool():
     assert "spotless" in L._STATE_ADJ["clean"] and "frozen" in L._STATE_ADJ["cool"]
     task = make_task("pick_and_place_simple", "ToiletPaper", "ToiletPaperHanger")
     assert any(g.startswith("hang ") for g in _goals(task, n=300))
+
+
+# --- what people leave unsaid, and looser names ------------------------------------------
+
+_COOL_WORDS = r"\b(cool|chill|cold|frozen|ice cold|fridge)"  # "put it in the fridge for a while"
+
+
+def test_goals_sometimes_leave_the_state_change_unsaid_but_the_steps_say_it(monkeypatch,
+                                                                            no_typos):
+    task = make_task("pick_cool_then_place_in_recep", "Egg", "CounterTop")
+    plan = make_plan(task)
+    rng = np.random.default_rng(12)
+    outs = [L.describe(task, plan, rng) for _ in range(1000)]
+    unsaid = [o for o in outs if not re.search(_COOL_WORDS, o["task_desc"].lower())]
+    assert 0.5 * L.UNSAID_STATE_RATE < len(unsaid) / len(outs) < 2 * L.UNSAID_STATE_RATE
+    assert all(mentions(o["task_desc"], ["Egg"]) and mentions(o["task_desc"], ["CounterTop"])
+               for o in unsaid)
+    cool_step = plan.index({"action": "CoolObject", "target": "Egg"})
+    assert all(re.search(r"\b(cool|chill|fridge)", o["high_descs"][cool_step].lower())
+               for o in unsaid)
+    monkeypatch.setattr(L, "UNSAID_STATE_RATE", 0.0)
+    assert all(re.search(_COOL_WORDS, L.describe(task, plan, rng)["task_desc"].lower())
+               for _ in range(300))
+
+
+def test_sliced_goals_sometimes_name_the_whole(no_typos):
+    task = make_task("pick_and_place_simple", "Tomato", "Fridge", sliced=True)
+    plan = make_plan(task)
+    rng = np.random.default_rng(13)
+    goals = [L.describe(task, plan, rng)["task_desc"].lower() for _ in range(1000)]
+    slice_words = r"\b(slice|sliced|slices|piece|chunk|section|cut|pieces|chunks|sections)\b"
+    whole = [g for g in goals if not re.search(slice_words, g)]
+    assert 0.5 * L.UNSAID_SLICE_RATE < len(whole) / len(goals) < 2 * L.UNSAID_SLICE_RATE
+    assert all(word_in("tomato", g) or word_in("tomatoes", g) for g in whole)
+
+
+def _names(task, scene, n=600, seed=14):
+    plan = make_plan(task)
+    rng = np.random.default_rng(seed)
+    return [" ".join([o["task_desc"], *o["high_descs"]]).lower()
+            for o in (L.describe(task, plan, rng, scene=scene) for _ in range(n))]
+
+
+def test_a_loose_name_is_used_only_where_nothing_else_in_the_room_has_it(no_typos):
+    kitchen = ["CounterTop", "Cabinet", "SinkBasin", "StoveBurner", "Fridge"]
+    mug = make_task("pick_and_place_simple", "Mug", "Cabinet")
+    no_cups = _names(mug, {"room_type": "kitchen", "classes": kitchen + ["Mug"]})
+    said_cup = [t for t in no_cups if word_in("cup", t)]
+    assert 0.05 < len(said_cup) / len(no_cups) < 0.3
+    assert not any(word_in("cup", t) for t in _names(mug, {"room_type": "kitchen",
+                                                          "classes": kitchen + ["Mug", "Cup"]}))
+    assert not any(word_in("cup", t) for t in _names(mug, None))  # a kitchen may hold cups
+    ladle = make_task("pick_and_place_simple", "Ladle", "Drawer")
+    assert any(word_in("spoon", t) for t in _names(ladle, {"room_type": "kitchen",
+                                                          "classes": kitchen + ["Ladle"]}))
+    spray = make_task("pick_and_place_simple", "SprayBottle", "Toilet")
+    bath = ["CounterTop", "Toilet", "SinkBasin", "Cabinet"]
+    def loose_bottle(t):
+        return word_in("bottle", re.sub(r"\b((spray|soap|wine) bottle|bottle of \w+)", "", t))
+
+    assert any(loose_bottle(t)
+               for t in _names(spray, {"room_type": "bathroom", "classes": bath + ["SprayBottle"]}))
+    assert not any(loose_bottle(t)
+                   for t in _names(spray, {"room_type": "bathroom",
+                                           "classes": bath + ["SprayBottle", "SoapBottle"]}))
+    # loose names bring no new word: all are words of seen phrases
+    seen_words = {w for c in CATALOG for p in L.object_phrases(c) for w in p.split()}
+    assert all(set(n.split()) <= seen_words for ns in L.LOOSE_NAMES.values() for n in ns)

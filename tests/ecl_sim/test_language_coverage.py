@@ -124,3 +124,25 @@ def test_referring_details_count_as_produced_words(tmp_path):
     assert bare["missing_words"] == [["yellow", 1]] and bare["referring_details"] is False
     rich = measure(path, samples_per_task=40, seed=1)
     assert rich["missing_words"] == [] and rich["token_coverage"] == 1.0
+
+
+def test_unsaid_steps_and_loose_names_are_measured(tmp_path):
+    path = tmp_path / "human.json"
+    cool = ["GotoLocation(countertop)", "PickupObject(knife)", "SliceObject(apple)",
+            "PutObject(knife,countertop)", "PickupObject(apple)", "GotoLocation(fridge)",
+            "CoolObject()", "GotoLocation(diningtable)", "PutObject(apple,diningtable)"]
+    path.write_text(json.dumps([
+        entry("pick_cool_then_place_in_recep", cool,
+              ["Put an apple on the table.", "Put a chilled slice of apple on the table.",
+               "Chill the apple and put it on the table.", "Cut an apple, cool it, table."]),
+        entry("pick_and_place_simple", ["GotoLocation(drawer)", "PickupObject(ladle)",
+                                        "GotoLocation(countertop)",
+                                        "PutObject(ladle,countertop)"],
+              ["Put the spoon on the counter."]),
+    ]))
+    r = measure(path, samples_per_task=200, seed=2)
+    # one of four crowd goals says no cooling; two of four say no slicing
+    assert r["unsaid_human"] == {"state": 0.25, "slice": 0.5}
+    assert 0 < r["unsaid_grammar"]["state"] < 0.2 and 0 < r["unsaid_grammar"]["slice"] < 0.3
+    assert r["object_phrase_coverage"]["missing"] == []  # "spoon" is a ladle's loose name
+    assert "| goals leaving the state unsaid, human / grammar | 0.250 /" in format_report(r)
