@@ -77,25 +77,25 @@ def mine_location_anchors(traj_data: dict, classes=None) -> dict[int, dict[str, 
     """Like :func:`mine_anchors` for the interactions of ``LOCATION_RULES``: the mask's
     object is the argument of the last ``GotoLocation`` before the subgoal (skipped when
     that is the subgoal's own object). Program words only; no class of any pixel."""
+    from ecl_sim import alfred_format as af
     vocab = set(classes if classes is not None else vocabulary())
-    high = traj_data["plan"]["high_pddl"]
+    high = [af.subgoal(h) for h in traj_data["plan"]["high_pddl"]]
     location, loc_of = None, {}
-    for h in high:
-        act = h["discrete_action"]
-        if act["action"] == "GotoLocation" and act["args"]:
-            location = act["args"][0]
-        loc_of[int(h["high_idx"])] = location
+    for k, (action, args) in enumerate(high):
+        if action == "GotoLocation" and args:
+            location = args[0]
+        loc_of[k] = location
     out: dict[int, dict[str, list]] = {}
     for j, low in enumerate(traj_data["plan"]["low_actions"]):
         mask = (low.get("discrete_action", {}).get("args") or {}).get("mask")
         if not mask:
             continue
         hi = int(low["high_idx"])
-        h = high[hi]["discrete_action"]
-        if (h["action"], low["api_action"]["action"]) not in LOCATION_RULES:
+        action, args = high[hi]
+        if (action, low["api_action"]["action"]) not in LOCATION_RULES:
             continue
         word = loc_of.get(hi)
-        if word is None or word not in vocab or (h["args"] and word == h["args"][0]):
+        if word is None or word not in vocab or (args and word == args[0]):
             continue
         out.setdefault(j, {})[word] = mask
     return out
@@ -174,14 +174,15 @@ def opened_instances(traj_dir, traj_data: dict | None = None,
 
 def openable_words(data, split: str = "train", classes=None) -> list[str]:
     """The words the split's programs open (``OpenObject(word)``): program words only."""
+    from ecl_sim import alfred_format as af
     from ecl_sim import dataset as ds
     vocab = set(classes if classes is not None else vocabulary())
     out = set()
     for d in ds.trajectory_dirs(data, split):
         for h in ds.load_trajectory(d, verify=False)["plan"]["high_pddl"]:
-            a = h["discrete_action"]
-            if a["action"] == "OpenObject" and a["args"] and a["args"][0] in vocab:
-                out.add(a["args"][0])
+            action, args = af.subgoal(h)
+            if action == "OpenObject" and args and args[0] in vocab:
+                out.add(args[0])
     return sorted(out)
 
 
@@ -236,7 +237,7 @@ def _trajectory_instances(traj_dir, t: int, proposal_model, stride: int,
     from ecl_sim import dataset as ds
     td = ds.load_trajectory(traj_dir, verify=False)
     rec = {k: [] for k in ("features", "frame", "instance", "area")}
-    for i in range(0, len(td["images"]), stride):
+    for i in range(0, td["frames"], stride):
         f = ds.load_frame(traj_dir, i)
         inst = np.asarray(f["instance"])
         o = proposal_model.oracle(f["rgb"], inst)

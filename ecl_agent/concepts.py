@@ -166,8 +166,10 @@ def mine_samples(traj_data: dict, classes=None, before: int = BEFORE, after: int
     Words are the catalog classes among each subgoal's arguments; frames near a subgoal's
     completion and frames with an object held are mined (module docstring).
     """
+    from ecl_sim import alfred_format as af
+    from ecl_sim import dataset as ds
     vocab = set(classes if classes is not None else vocabulary())
-    high = np.array([im["high_idx"] for im in traj_data["images"]], np.int64)
+    high = ds.frame_high_idx(traj_data)
     n = len(high)
     words: dict[int, set] = {}
 
@@ -179,19 +181,19 @@ def mine_samples(traj_data: dict, classes=None, before: int = BEFORE, after: int
     for sub in traj_data["plan"]["high_pddl"]:
         i = int(sub["high_idx"])
         frames = np.nonzero(high == i)[0]
-        act = sub["discrete_action"]
-        if len(frames) == 0 or act["action"] == "NoOp":
+        action, args = af.subgoal(sub)
+        if len(frames) == 0 or action == "NoOp":
             continue
         c = int(frames[-1]) + 1
-        for w in act["args"]:
+        for w in args:
             for f in range(c - before, c + after):
                 add(f, w)
-        if act["action"] == "PutObject" and held is not None:
+        if action == "PutObject" and held is not None:
             for f in range(held_from, c, held_stride):
                 add(f, held)
             held = None
-        if act["action"] == "PickupObject" and act["args"]:
-            held, held_from = act["args"][0], c
+        if action == "PickupObject" and args:
+            held, held_from = args[0], c
     if held is not None:
         for f in range(held_from, n, held_stride):
             add(f, held)
@@ -265,6 +267,7 @@ def mine_anchors(traj_data: dict, classes=None) -> dict[int, dict[str, list]]:
     interaction whose object is unambiguous from the subgoal program (``ANCHOR_RULES``:
     e.g. the mask of ``PutObject`` inside ``PutObject(Apple, Fridge)`` is the fridge's).
     Frame = the observation the action was taken from. No class of any pixel is read."""
+    from ecl_sim import alfred_format as af
     vocab = set(classes if classes is not None else vocabulary())
     high = traj_data["plan"]["high_pddl"]
     out: dict[int, dict[str, list]] = {}
@@ -272,11 +275,11 @@ def mine_anchors(traj_data: dict, classes=None) -> dict[int, dict[str, list]]:
         mask = (low.get("discrete_action", {}).get("args") or {}).get("mask")
         if not mask:
             continue
-        h = high[int(low["high_idx"])]["discrete_action"]
-        arg = ANCHOR_RULES.get((h["action"], low["api_action"]["action"]))
-        if arg is None or not h["args"]:
+        action, args = af.subgoal(high[int(low["high_idx"])])
+        arg = ANCHOR_RULES.get((action, low["api_action"]["action"]))
+        if arg is None or not args:
             continue
-        word = h["args"][arg]
+        word = args[arg]
         if word in vocab:
             out.setdefault(j, {})[word] = mask
     return out

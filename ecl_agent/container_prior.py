@@ -39,7 +39,7 @@ def pairs_from_actions(low_actions: list[dict]) -> list[tuple[str, str]]:
     out, opened = [], None
     for a in low_actions:
         api = a.get("api_action", {})
-        name, oid = api.get("action"), api.get("object_id")
+        name, oid = api.get("action"), api.get("objectId")
         if name == "OpenObject" and oid:
             opened = _cls(oid)
         elif name == "PickupObject" and oid:

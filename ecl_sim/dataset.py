@@ -1,35 +1,56 @@
-"""The on-disk demonstration format: ALFRED-style trajectories, frames, manifests.
+"""The on-disk demonstration format (version 2): ALFRED's layout and ``traj_data.json``.
 
 Layout of a dataset root::
 
-    <root>/dataset_card.json, DATASET_CARD.md     counts by split, task type, room type
-    <root>/<split>/manifest.jsonl                 one line per *completed* trajectory
-    <root>/<split>/<task_id>/traj_data.json       ALFRED's schema + ECL-Sim extras
-    <root>/<split>/<task_id>/poses.json           per-frame pose/odometry, per-step success
-    <root>/<split>/<task_id>/frames/rgb_00000.png     RGB (8-bit PNG, lossless)
-    <root>/<split>/<task_id>/frames/depth_00000.png   depth, millimetres, 16-bit PNG
-    <root>/<split>/<task_id>/frames/instance_00000.png instance ids, 16-bit PNG
+    <root>/dataset_card.json, DATASET_CARD.md    counts by split, task type, room type; format version
+    <root>/splits.json                           ALFRED's splits file: {split: [{"repeat_idx", "task"}]}
+    <root>/<split>/manifest.jsonl                one line per *completed* trajectory
+    <root>/<split>/<task>/<trial>/traj_data.json ALFRED's schema exactly (ecl_sim.alfred_format)
+    <root>/<split>/<task>/<trial>/raw_images/000000000.png   RGB (8-bit PNG, lossless)
+    <root>/<split>/<task>/<trial>/ecl_meta.json   this suite's extras (below)
+    <root>/<split>/<task>/<trial>/poses.json      per-frame pose / odometry, per-action success
+    <root>/<split>/<task>/<trial>/ecl_depth/000000000.png     depth, millimetres, 16-bit PNG
+    <root>/<split>/<task>/<trial>/ecl_instance/000000000.png  instance ids, 16-bit PNG
 
-Frames: frame ``i`` is the observation after the first ``i`` low-level actions, so frame
-0 is the initial view, frame ``i < T`` is the input to action ``i`` and frame ``T`` (T =
-number of actions) follows the final ``Stop``: ``frames = T + 1``. Depth is stored as
-``round(depth_m * 1000)`` (uint16, so anything up to 65.535 m; the camera's far plane is
-12 m): exact to 0.5 mm, which is below what the renderer resolves. RGB is PNG by default
-because self-supervised depth needs faithful pixels; ``rgb_format="jpg"`` (quality 95)
-exists for size-bound uses (``ecl bench generate`` measures both).
+``<task>`` is ALFRED's ``{task_type}-{object}-{mrecep}-{parent}-{scene_num}`` and
+``<trial>`` the ``task_id`` (``trial_<scene_id>_s<seed>``), so ALFRED's
+``os.path.join(data, split, task, 'traj_data.json')`` with ``splits.json``'s ``task``
+and E.T.'s ``glob('*/*/*/traj_data.json')`` find every trajectory. The ``ecl_*`` names
+and ``poses.json`` are this suite's own: neither loader looks at them.
 
-Writing is atomic: :func:`write_trajectory` fills ``<split>/.tmp-<task_id>-<pid>``,
-hashing every file as it is written, and :func:`commit_trajectory` renames the folder into
-place and then appends its manifest line (flush + fsync). A trajectory is *complete* only
-once its manifest line exists; :func:`prepare_split` (run by generation on start) deletes
-``.tmp-*`` leftovers, trajectory folders without a manifest line, and a torn last
-manifest line, so an interrupted run resumes cleanly.
+Frames: frame ``i`` is the observation after the first ``i`` low-level actions. With
+``T`` low actions (ALFRED's convention: the final ``Stop`` is not one of them; the
+expert did stop, and the frame after it equals frame ``T``) there are ``T + 1`` frames:
+``images`` lists frames ``0 .. T-1`` (the input of each action) and frame ``T``, the
+final view, is the file numbered one past the last listed, as E.T. reads it. Depth is
+stored as ``round(depth_m * 1000)`` (uint16, so anything up to 65.535 m; the camera's
+far plane is 12 m): exact to 0.5 mm, below what the renderer resolves. RGB is PNG by
+default because self-supervised depth needs faithful pixels; ``rgb_format="jpg"``
+(quality 95) writes ``.jpg`` files under the same ``.png`` image names, as ALFRED's
+released frames are.
+
+``ecl_meta.json`` holds: ``format_version``, ``split``, ``episode``, ``attempt``,
+``seed``, ``task`` (this suite's task dict), ``expert_steps`` (actions including the
+final Stop, the expert's path length), ``stop`` (the Stop's success), ``goal_conditions``,
+``frames``, ``image_size``, ``rgb_format``, ``depth_scale``, ``frame_files``,
+``renderer``, the start / final world-state sha256s, ``final_state`` and
+``instance_table`` (instance id -> [object id, class]; privileged, for evaluation and
+oracles). :func:`load_trajectory` returns ``traj_data.json`` with these keys merged in,
+plus ``"poses"`` and ``"dir"``.
+
+Writing is atomic: :class:`TrajectoryWriter` fills ``<split>/.tmp-<trial>-<pid>``,
+hashing every file as it is written, and :func:`commit_trajectory` renames the folder to
+``<split>/<task>/<trial>`` and then appends its manifest line (flush + fsync). A
+trajectory is *complete* only once its manifest line exists; :func:`prepare_split` (run
+by generation on start) deletes ``.tmp-*`` leftovers, trial folders without a manifest
+line, and a torn last manifest line, so an interrupted run resumes cleanly.
 
 Reading: :func:`load_trajectory` (checks sha256s against the manifest and raises
-:class:`DatasetError` naming the file at fault), :func:`iter_trajectories`,
-:func:`load_frame`.
+:class:`DatasetError` naming the file at fault; a version-1 trajectory is refused with
+the command that converts it), :func:`iter_trajectories`, :func:`load_frame`.
 
-Interaction masks are run-length encoded (:func:`encode_mask` / :func:`decode_mask`).
+Interaction masks are ALFRED's run-length pairs at the frame's own size
+(:func:`encode_mask` / :func:`decode_mask`).
 """
 
 from __future__ import annotations
@@ -45,11 +66,15 @@ from typing import Any, Iterator
 import cv2
 import numpy as np
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 MANIFEST = "manifest.jsonl"
 TRAJ_JSON = "traj_data.json"
+META_JSON = "ecl_meta.json"
 POSES_JSON = "poses.json"
-FRAMES_DIR = "frames"
+RGB_DIR = "raw_images"  # ALFRED's folder of a trial's frames
+DEPTH_DIR = "ecl_depth"
+INSTANCE_DIR = "ecl_instance"
+SPLITS_JSON = "splits.json"
 CARD_JSON = "dataset_card.json"
 CARD_MD = "DATASET_CARD.md"
 TMP_PREFIX = ".tmp-"
@@ -58,6 +83,7 @@ JPEG_QUALITY = 95
 PNG_COMPRESSION = 6  # zlib level: 10 % smaller than 3 for +0.7 ms; 9 saves 3 % more at 8x the time
 DEPTH_SCALE = 1000.0  # stored units per metre (millimetres)
 MAX_INSTANCE = 65535
+CONVERT_HINT = "convert it with `ecl dataset convert OLD_ROOT NEW_ROOT`"
 
 
 class DatasetError(RuntimeError):
@@ -73,11 +99,12 @@ class DatasetError(RuntimeError):
 # Run-length encoded masks
 # --------------------------------------------------------------------------------------
 
-def encode_mask(mask: np.ndarray) -> list[int]:
-    """``[start, length, start, length, ...]`` of the True runs of a flattened [H, W] mask.
+def encode_mask(mask: np.ndarray) -> list[list[int]]:
+    """ALFRED's ``[[start, length], ...]`` of the True runs of a flattened [H, W] mask.
 
-    Row-major order (``mask.reshape(-1)``), starts ascending, runs maximal. An empty
-    mask encodes to ``[]``. Exact: ``decode_mask(encode_mask(m), m.shape) == m``.
+    Row-major order (``mask.reshape(-1)``: pixel (r, c) is index ``r * W + c``), starts
+    ascending, runs maximal, as ALFRED's ``compress_mask``. An empty mask encodes to
+    ``[]``. Exact: ``decode_mask(encode_mask(m), m.shape) == m``.
     """
     m = np.asarray(mask)
     if m.ndim != 2:
@@ -88,24 +115,23 @@ def encode_mask(mask: np.ndarray) -> list[int]:
     padded = np.concatenate(([False], flat, [False])).astype(np.int8)
     edges = np.flatnonzero(np.diff(padded))
     starts, ends = edges[0::2], edges[1::2]
-    out = np.empty(2 * len(starts), dtype=np.int64)
-    out[0::2], out[1::2] = starts, ends - starts
-    return out.tolist()
+    return np.stack([starts, ends - starts], axis=1).astype(np.int64).tolist()
 
 
-def decode_mask(rle: list[int] | None, shape: tuple[int, int]) -> np.ndarray:
-    """Inverse of :func:`encode_mask`; raises ValueError on a malformed encoding."""
+def decode_mask(rle: list | None, shape: tuple[int, int]) -> np.ndarray:
+    """Inverse of :func:`encode_mask` (``None``: an empty mask); raises ValueError on a
+    malformed encoding."""
     h, w = (int(s) for s in shape)
     flat = np.zeros(h * w, dtype=bool)
     if rle is None:
         return flat.reshape(h, w)
-    if len(rle) % 2:
-        raise ValueError(f"mask rle: expected [start, length] pairs, got {len(rle)} numbers")
     pos = 0
-    for k in range(0, len(rle), 2):
-        start, length = int(rle[k]), int(rle[k + 1])
+    for k, run in enumerate(rle):
+        if not isinstance(run, (list, tuple)) or len(run) != 2:
+            raise ValueError(f"mask rle: run {k} is {run!r}; expected [start, length] pairs")
+        start, length = int(run[0]), int(run[1])
         if start < pos or length <= 0 or start + length > h * w:
-            raise ValueError(f"mask rle: bad run {k // 2} (start {start}, length {length}) "
+            raise ValueError(f"mask rle: bad run {k} (start {start}, length {length}) "
                              f"for a {h}x{w} mask")
         flat[start:start + length] = True
         pos = start + length
@@ -118,9 +144,10 @@ def decode_mask(rle: list[int] | None, shape: tuple[int, int]) -> np.ndarray:
 
 def frame_names(i: int, rgb_format: str = "png") -> dict[str, str]:
     """Relative paths of frame ``i``'s three files."""
-    return {"rgb": f"{FRAMES_DIR}/rgb_{i:05d}.{rgb_format}",
-            "depth": f"{FRAMES_DIR}/depth_{i:05d}.png",
-            "instance": f"{FRAMES_DIR}/instance_{i:05d}.png"}
+    stem = f"{int(i):09d}"
+    return {"rgb": f"{RGB_DIR}/{stem}.{rgb_format}",
+            "depth": f"{DEPTH_DIR}/{stem}.png",
+            "instance": f"{INSTANCE_DIR}/{stem}.png"}
 
 
 def quantize_depth(depth_m: np.ndarray) -> np.ndarray:
@@ -238,23 +265,32 @@ def _fsync_dir(path: Path) -> None:
 # Writing
 # --------------------------------------------------------------------------------------
 
+FRAME_DIRS = (RGB_DIR, DEPTH_DIR, INSTANCE_DIR)
+
+
+def _check_rel_path(path: str) -> tuple[str, str]:
+    parts = path.split("/") if isinstance(path, str) else []
+    if len(parts) != 2 or any(not p or p.startswith(".") or p in ("..",) for p in parts):
+        raise ValueError(f"trajectory path: expected '<task folder>/<trial>', got {path!r}")
+    return parts[0], parts[1]
+
+
 class TrajectoryWriter:
     """Writes one trajectory into a temporary folder, hashing every file it writes.
 
-    Use :func:`write_trajectory` for the common case. Files are written with their
-    sha256 recorded in ``self.files``; nothing is visible under the final name until
-    :func:`commit_trajectory` renames the folder.
+    ``path`` is ``"<task folder>/<trial>"`` (see the module docstring). Files are written
+    with their sha256 recorded in ``self.files``; nothing is visible under the final name
+    until :func:`commit_trajectory` renames the folder.
     """
 
-    def __init__(self, split_dir: str | Path, task_id: str, rgb_format: str = "png"):
+    def __init__(self, split_dir: str | Path, path: str, rgb_format: str = "png"):
         if rgb_format not in RGB_FORMATS:
             raise ValueError(f"rgb_format: expected one of {RGB_FORMATS}, got {rgb_format!r}")
-        if not task_id or "/" in task_id or task_id.startswith("."):
-            raise ValueError(f"task_id: not usable as a folder name: {task_id!r}")
+        self.task_folder, self.task_id = _check_rel_path(path)
+        self.path = path
         self.split_dir = Path(split_dir)
-        self.task_id = task_id
         self.rgb_format = rgb_format
-        self.tmp = self.split_dir / f"{TMP_PREFIX}{task_id}-{os.getpid()}"
+        self.tmp = self.split_dir / f"{TMP_PREFIX}{self.task_id}-{os.getpid()}"
         self.files: dict[str, str] = {}
         self.bytes = 0
         self.frame_bytes = 0
@@ -262,7 +298,8 @@ class TrajectoryWriter:
         self.split_dir.mkdir(parents=True, exist_ok=True)
         if self.tmp.exists():
             shutil.rmtree(self.tmp)
-        (self.tmp / FRAMES_DIR).mkdir(parents=True)
+        for d in FRAME_DIRS:
+            (self.tmp / d).mkdir(parents=True)
 
     def _write(self, rel: str, data: bytes) -> None:
         path = self.tmp / rel
@@ -283,12 +320,28 @@ class TrajectoryWriter:
         self.frames += 1
         return i
 
-    def finish(self, traj_data: dict, poses: dict) -> dict:
+    def add_frame_files(self, files: dict[str, bytes]) -> int:
+        """Append frame ``self.frames`` from already-encoded bytes (``{"rgb", "depth",
+        "instance"}``, as stored); for conversions."""
+        i = self.frames
+        names = frame_names(i, self.rgb_format)
+        before = self.bytes
+        for key in ("rgb", "depth", "instance"):
+            self._write(names[key], files[key])
+        self.frame_bytes += self.bytes - before
+        self.frames += 1
+        return i
+
+    def finish(self, traj_data: dict, meta: dict, poses: dict) -> dict:
         """Write the JSON files, fsync everything; returns the manifest entry."""
-        if traj_data.get("frames") != self.frames:
-            raise ValueError(f"traj_data.frames = {traj_data.get('frames')} but "
+        if meta.get("frames") != self.frames:
+            raise ValueError(f"ecl_meta.frames = {meta.get('frames')} but "
                              f"{self.frames} frames were written")
+        if traj_data.get("task_id") != self.task_id:
+            raise ValueError(f"traj_data.task_id = {traj_data.get('task_id')!r} but the "
+                             f"trial folder is {self.task_id!r}")
         self._write(POSES_JSON, _dump_json(poses))
+        self._write(META_JSON, _dump_json(meta))
         self._write(TRAJ_JSON, _dump_json(traj_data))
         for rel in self.files:
             fd = os.open(self.tmp / rel, os.O_RDONLY)
@@ -296,27 +349,41 @@ class TrajectoryWriter:
                 os.fsync(fd)
             finally:
                 os.close(fd)
-        _fsync_dir(self.tmp / FRAMES_DIR)
+        for d in FRAME_DIRS:
+            _fsync_dir(self.tmp / d)
         _fsync_dir(self.tmp)
-        return {"task_id": self.task_id, "files": dict(sorted(self.files.items())),
+        return {"task_id": self.task_id, "path": self.path,
+                "files": dict(sorted(self.files.items())),
                 "bytes": self.bytes, "frame_bytes": self.frame_bytes, "frames": self.frames}
 
     def abort(self) -> None:
         shutil.rmtree(self.tmp, ignore_errors=True)
 
 
+ALFRED_KEYS = ("images", "pddl_params", "plan", "scene", "task_id", "task_type",
+               "turk_annotations")
+
+
 def write_trajectory(split_dir: str | Path, traj_data: dict, frames, poses: dict,
-                     rgb_format: str = "png") -> tuple[Path, dict]:
+                     rgb_format: str = "png", path: str | None = None) -> tuple[Path, dict]:
     """Write a whole trajectory into a temporary folder (not yet visible).
 
-    ``frames`` iterates ``(rgb, depth, instance)``. Returns ``(tmp_dir, entry)`` for
-    :func:`commit_trajectory`. If anything raises, the temporary folder is removed.
+    ``traj_data`` is one dict: ALFRED's keys go to ``traj_data.json``, every other key
+    (``image_size``, ``instance_table``, ...) to ``ecl_meta.json`` (with
+    ``format_version``, ``frames`` and ``rgb_format`` filled in). ``frames`` iterates
+    ``(rgb, depth, instance)``; ``path`` defaults to ``<task_type>/<task_id>``. Returns
+    ``(tmp_dir, entry)`` for :func:`commit_trajectory`. If anything raises, the temporary
+    folder is removed.
     """
-    w = TrajectoryWriter(split_dir, traj_data["task_id"], rgb_format)
+    path = path or f"{traj_data.get('task_type') or 'task'}/{traj_data['task_id']}"
+    w = TrajectoryWriter(split_dir, path, rgb_format)
     try:
         for rgb, depth, instance in frames:
             w.add_frame(rgb, depth, instance)
-        entry = w.finish(traj_data, poses)
+        alfred = {k: v for k, v in traj_data.items() if k in ALFRED_KEYS}
+        meta = {k: v for k, v in traj_data.items() if k not in ALFRED_KEYS}
+        meta.update(format_version=FORMAT_VERSION, frames=w.frames, rgb_format=rgb_format)
+        entry = w.finish(alfred, meta, poses)
     except BaseException:
         w.abort()
         raise
@@ -339,13 +406,19 @@ def append_manifest(split_dir: str | Path, entry: dict) -> None:
 
 
 def commit_trajectory(tmp_dir: str | Path, entry: dict) -> Path:
-    """Rename the temporary folder into place, then append the manifest line."""
+    """Rename the temporary folder to ``<split>/<task>/<trial>``, then append the
+    manifest line."""
     tmp_dir = Path(tmp_dir)
     split_dir = tmp_dir.parent
-    final = split_dir / entry["task_id"]
+    task_folder, trial = _check_rel_path(entry["path"])
+    if trial in read_manifest(split_dir):
+        raise FileExistsError(f"{split_dir}: a trajectory with task id {trial} already exists")
+    final = split_dir / task_folder / trial
     if final.exists():
         raise FileExistsError(f"{final}: a trajectory with this task id already exists")
+    final.parent.mkdir(exist_ok=True)
     os.rename(tmp_dir, final)
+    _fsync_dir(final.parent)
     _fsync_dir(split_dir)
     append_manifest(split_dir, entry)
     return final
@@ -388,9 +461,10 @@ def prepare_split(split_dir: str | Path) -> dict:
     """Make a split folder consistent before (re)generating into it.
 
     Deletes ``.tmp-*`` leftovers, rewrites the manifest without a torn last line, and
-    deletes trajectory folders (those holding ``traj_data.json`` or ``frames/``) that
-    have no manifest line (a crash between the rename and the append: such a trajectory
-    was never complete); other folders are left alone and listed as ``ignored``. Returns
+    deletes trial folders (``<task>/<trial>`` holding ``traj_data.json``,
+    ``ecl_meta.json`` or ``raw_images/``) that have no manifest line (a crash between the
+    rename and the append: such a trajectory was never complete), and task folders left
+    empty; other folders are left alone and listed as ``ignored``. Returns
     what it did and the manifest ``{task_id: entry}``. Hold a :class:`SplitLock`.
     """
     split_dir = Path(split_dir)
@@ -413,16 +487,34 @@ def prepare_split(split_dir: str | Path) -> dict:
             os.replace(tmp, path)
             _fsync_dir(split_dir)
             repaired = True
+    listed = {e.get("path", tid) for tid, e in entries.items()}
     ignored = []
     for child in sorted(split_dir.iterdir()):
-        if child.is_dir() and not child.name.startswith(".") and child.name not in entries:
-            if (child / TRAJ_JSON).exists() or (child / FRAMES_DIR).is_dir():
-                shutil.rmtree(child)
-                removed_orphans.append(child.name)
-            else:  # not ours: leave it alone
-                ignored.append(child.name)
+        if not child.is_dir() or child.name.startswith(".") or child.name in listed:
+            continue
+        for trial in sorted(child.iterdir()) if _is_task_folder(child) else []:
+            rel = f"{child.name}/{trial.name}"
+            if rel not in listed and trial.is_dir():
+                shutil.rmtree(trial)
+                removed_orphans.append(rel)
+        if _is_task_folder(child) and not any(child.iterdir()):
+            child.rmdir()
+        elif not _is_task_folder(child):  # not ours: leave it alone
+            ignored.append(child.name)
     return {"removed_tmp": removed_tmp, "removed_orphans": removed_orphans,
             "manifest_repaired": repaired, "ignored": ignored, "entries": entries}
+
+
+def _is_trial_folder(path: Path) -> bool:
+    return path.is_dir() and ((path / TRAJ_JSON).exists() or (path / META_JSON).exists()
+                              or (path / RGB_DIR).is_dir())
+
+
+def _is_task_folder(path: Path) -> bool:
+    """A folder of trial folders (or an emptied one left by a crash: ``task-...-N`` with
+    nothing else in it)."""
+    children = list(path.iterdir())
+    return all(_is_trial_folder(c) for c in children) if children else "-" in path.name
 
 
 class SplitLock:
@@ -457,14 +549,15 @@ class SplitLock:
 # --------------------------------------------------------------------------------------
 
 def _manifest_entry(traj_dir: Path) -> dict:
-    split_dir = traj_dir.parent
+    split_dir = traj_dir.parent.parent
     mpath = split_dir / MANIFEST
     if not mpath.exists():
         raise DatasetError(mpath, "missing manifest (cannot verify checksums)")
     entries = read_manifest(split_dir)
-    if traj_dir.name not in entries:
+    entry = entries.get(traj_dir.name)
+    if entry is None or entry.get("path") != f"{traj_dir.parent.name}/{traj_dir.name}":
         raise DatasetError(traj_dir, f"not listed in {mpath} (incomplete trajectory)")
-    return entries[traj_dir.name]
+    return entry
 
 
 def verify_trajectory(traj_dir: str | Path, entry: dict | None = None) -> dict:
@@ -482,48 +575,90 @@ def verify_trajectory(traj_dir: str | Path, entry: dict | None = None) -> dict:
     return entry
 
 
-def _check_traj_data(path: Path, data: Any) -> dict:
+def _refuse_old_format(traj_dir: Path) -> None:
+    """A version-1 trajectory (``<split>/<task_id>/`` with ``frames/``) gets an error that
+    names the conversion."""
+    if (traj_dir / META_JSON).exists():
+        return
+    old = traj_dir / TRAJ_JSON
+    if (traj_dir / "frames").is_dir() or old.exists():
+        version = None
+        try:
+            version = json.loads(old.read_text()).get("format_version")
+        except (OSError, ValueError, AttributeError):
+            pass
+        if version != FORMAT_VERSION:
+            raise DatasetError(traj_dir, f"dataset format version {version or 1}, this reader "
+                                         f"reads version {FORMAT_VERSION}: {CONVERT_HINT}")
+
+
+def _check_meta(path: Path, meta: Any) -> dict:
+    if not isinstance(meta, dict):
+        raise DatasetError(path, "expected a JSON object")
+    if meta.get("format_version") != FORMAT_VERSION:
+        raise DatasetError(path, f"format_version {meta.get('format_version')!r}, this reader "
+                                 f"reads version {FORMAT_VERSION}: {CONVERT_HINT}")
+    for key in ("frames", "image_size", "rgb_format"):
+        if key not in meta:
+            raise DatasetError(path, f"missing key {key!r}")
+    return meta
+
+
+def _check_traj_data(path: Path, data: Any, frames: int) -> dict:
     if not isinstance(data, dict):
         raise DatasetError(path, "expected a JSON object")
     for key in ("task_id", "task_type", "pddl_params", "scene", "plan", "images",
-                "turk_annotations", "frames", "image_size"):
+                "turk_annotations"):
         if key not in data:
             raise DatasetError(path, f"missing key {key!r}")
-    if len(data["images"]) != data["frames"]:
+    if len(data["images"]) > frames:
         raise DatasetError(path, f"images lists {len(data['images'])} frames but "
-                                 f"frames = {data['frames']}")
+                                 f"{frames} were written")
     return data
 
 
 def load_trajectory(traj_dir: str | Path, verify: bool = True, entry: dict | None = None) -> dict:
-    """``traj_data.json`` plus ``"poses"`` (poses.json) and ``"dir"``.
+    """``traj_data.json`` with ``ecl_meta.json``'s keys merged in, plus ``"poses"``
+    (poses.json) and ``"dir"``.
 
     With ``verify`` every file is checked against the split's manifest and every frame
-    listed in ``images`` must exist. Raises :class:`DatasetError` naming the file.
-    ``entry`` (the manifest entry, when the caller already read the manifest) saves
-    re-reading it.
+    must exist. Raises :class:`DatasetError` naming the file. ``entry`` (the manifest
+    entry, when the caller already read the manifest) saves re-reading it.
     """
     traj_dir = Path(traj_dir)
     if not traj_dir.is_dir():
         raise DatasetError(traj_dir, "no such trajectory folder")
+    _refuse_old_format(traj_dir)
     entry = verify_trajectory(traj_dir, entry) if verify else None
+    mpath = traj_dir / META_JSON
+    meta = _check_meta(mpath, _read_json(mpath))
     tpath = traj_dir / TRAJ_JSON
-    data = _check_traj_data(tpath, _read_json(tpath))
+    data = _check_traj_data(tpath, _read_json(tpath), meta["frames"])
+    clash = set(meta) & set(data)
+    if clash:
+        raise DatasetError(mpath, f"keys {sorted(clash)} shadow traj_data.json's")
     poses = _read_json(traj_dir / POSES_JSON)
-    if not isinstance(poses, dict) or len(poses.get("pose", [])) != data["frames"]:
+    if not isinstance(poses, dict) or len(poses.get("pose", [])) != meta["frames"]:
         raise DatasetError(traj_dir / POSES_JSON,
-                           f"expected {data['frames']} poses, got "
+                           f"expected {meta['frames']} poses, got "
                            f"{len(poses.get('pose', [])) if isinstance(poses, dict) else '?'}")
-    fmt = data.get("rgb_format", "png")
     if verify:
         listed = set(entry["files"])
-        for i in range(data["frames"]):
-            for rel in frame_names(i, fmt).values():
+        for i in range(meta["frames"]):
+            for rel in frame_names(i, meta["rgb_format"]).values():
                 if rel not in listed or not (traj_dir / rel).is_file():
                     raise DatasetError(traj_dir / rel, "missing frame")
+    data.update(meta)
     data["poses"] = poses
     data["dir"] = str(traj_dir)
     return data
+
+
+def frame_high_idx(traj: dict) -> np.ndarray:
+    """int64 [frames]: the subgoal each frame belongs to (``images[i].high_idx`` for the
+    frames that are inputs of an action; the final frame gets the terminal NoOp's)."""
+    high = [int(im["high_idx"]) for im in traj["images"]]
+    return np.array(high + [len(traj["plan"]["high_pddl"]) - 1], np.int64)
 
 
 def load_frame(traj_dir: str | Path, i: int, rgb_format: str | None = None) -> dict:
@@ -563,14 +698,14 @@ def load_frame_raw(traj_dir: str | Path, i: int, rgb_format: str = "png") -> dic
 def trajectory_dirs(root: str | Path, split: str) -> list[Path]:
     """Completed trajectories of a split (manifest order)."""
     split_dir = Path(root) / split
-    return [split_dir / tid for tid in read_manifest(split_dir)]
+    return [split_dir / e.get("path", tid) for tid, e in read_manifest(split_dir).items()]
 
 
 def iter_trajectories(root: str | Path, split: str, verify: bool = True) -> Iterator[dict]:
     """Yield :func:`load_trajectory` of every completed trajectory of a split."""
     split_dir = Path(root) / split
     for tid, entry in read_manifest(split_dir).items():
-        yield load_trajectory(split_dir / tid, verify=verify, entry=entry)
+        yield load_trajectory(split_dir / entry.get("path", tid), verify=verify, entry=entry)
 
 
 # --------------------------------------------------------------------------------------
@@ -598,21 +733,54 @@ def dataset_card(root: str | Path) -> dict:
     total = Counter()
     for s in splits.values():
         total.update(s["by_task_type"])
-    return {"format_version": FORMAT_VERSION, "splits": splits,
+    return {"format_version": FORMAT_VERSION, "format": "alfred-traj_data", "splits": splits,
             "trajectories": sum(s["trajectories"] for s in splits.values()),
             "by_task_type": dict(sorted(total.items()))}
 
 
+def alfred_splits(root: str | Path) -> dict:
+    """ALFRED's splits file of a root: ``{split: [{"repeat_idx": 0, "task":
+    "<task>/<trial>"}, ...]}`` (one annotation per trajectory), in episode order (so the
+    file does not depend on which worker finished first)."""
+    root = Path(root)
+    out = {}
+    for split_dir in sorted(p for p in root.iterdir() if (p / MANIFEST).exists()) \
+            if root.exists() else []:
+        entries = sorted(read_manifest(split_dir).items(),
+                         key=lambda kv: (kv[1].get("episode", float("inf")),
+                                         kv[1].get("path", kv[0])))
+        out[split_dir.name] = [{"repeat_idx": 0, "task": e.get("path", tid)}
+                               for tid, e in entries]
+    return out
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.parent / f"{TMP_PREFIX}{path.name}-{os.getpid()}"
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
 def write_dataset_card(root: str | Path, extra: dict | None = None) -> dict:
-    """Write ``dataset_card.json`` and ``DATASET_CARD.md`` (atomically); returns the card."""
+    """Write ``dataset_card.json``, ``DATASET_CARD.md`` and ALFRED's ``splits.json``
+    (atomically); returns the card."""
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
     card = dataset_card(root)
     if extra:
         card.update(extra)
     md = ["# ECL-Sim demonstration dataset", "",
-          "Scripted-expert demonstrations in ALFRED's `traj_data.json` schema "
-          "(see `ecl_sim/dataset.py` for the format).", "",
+          f"Format version {card['format_version']}: scripted-expert demonstrations in "
+          "ALFRED's layout (`<split>/<task>/<trial>/traj_data.json`, frames in "
+          "`raw_images/000000000.png`, `splits.json` at the root) and ALFRED's "
+          "`traj_data.json` schema, which ALFRED's and the Episodic Transformer's loaders "
+          "read. Where this world has no THOR equivalent (`objectId`, `scene_num`, "
+          "`floor_plan`, `init_action` / `object_poses` axes, `assignment_id`, `votes`, "
+          "`planner_action`), the field's meaning here is given in "
+          "`ecl_sim/alfred_format.py`. Depth (`ecl_depth/`, millimetres), instance ids "
+          "(`ecl_instance/`), poses (`poses.json`) and this suite's metadata "
+          "(`ecl_meta.json`) lie beside them; `ecl_sim/dataset.py` describes them. "
+          "Masks are run-length pairs at the frame's size "
+          "(ALFRED's decoder assumes 300 x 300, the default).", "",
           f"Trajectories: {card['trajectories']}", "",
           "| split | trajectories | frames | bytes/frame | scenes |",
           "|---|---|---|---|---|"]
@@ -623,9 +791,7 @@ def write_dataset_card(root: str | Path, extra: dict | None = None) -> dict:
         md += ["", f"## By {title}", "", "| split | " + title + " | trajectories |", "|---|---|---|"]
         for name, s in card["splits"].items():
             md += [f"| {name} | {k} | {v} |" for k, v in s[key].items()]
-    for name, text in ((CARD_JSON, json.dumps(card, indent=1, sort_keys=True) + "\n"),
-                       (CARD_MD, "\n".join(md) + "\n")):
-        tmp = root / f"{TMP_PREFIX}{name}-{os.getpid()}"
-        tmp.write_text(text)
-        os.replace(tmp, root / name)
+    _write_atomic(root / SPLITS_JSON, json.dumps(alfred_splits(root), indent=1) + "\n")
+    _write_atomic(root / CARD_JSON, json.dumps(card, indent=1, sort_keys=True) + "\n")
+    _write_atomic(root / CARD_MD, "\n".join(md) + "\n")
     return card

@@ -56,11 +56,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ecl_sim import alfred_format as af
 from ecl_sim import dataset as ds
 from ecl_sim import pool
 
 DEFAULT_MAX_ATTEMPTS = 10
-DEFAULT_SIZE = 224
+DEFAULT_SIZE = 300  # ALFRED's frame size: its mask decoder assumes it
 
 
 class Rejected(Exception):
@@ -95,16 +96,24 @@ class Job:
 
 class TrajectoryRecorder:
     """Collects one episode's frames (streamed to a :class:`~ecl_sim.dataset.TrajectoryWriter`),
-    actions and poses, and builds ``traj_data.json``."""
+    actions and poses, and builds ``traj_data.json`` (:mod:`ecl_sim.alfred_format`),
+    ``ecl_meta.json`` and ``poses.json``.
 
-    def __init__(self, split_dir: Path, tid: str, width: int, height: int, rgb_format: str):
-        self.writer = ds.TrajectoryWriter(split_dir, tid, rgb_format)
+    ``step`` is called for every action the expert took, the final ``Stop`` included;
+    ``frame`` for the initial view and after every action but the ``Stop`` (whose view
+    is the last frame's: :mod:`ecl_sim.replay` checks it).
+    """
+
+    def __init__(self, split_dir: Path, path: str, width: int, height: int, rgb_format: str):
+        self.writer = ds.TrajectoryWriter(split_dir, path, rgb_format)
         self.width, self.height = width, height
         self.low_actions: list[dict] = []
         self.poses: list[list[float]] = []
         self.odometry: list[list[float]] = []
         self.success: list[bool] = []
         self.errors: list[str | None] = []
+        self.stop: dict | None = None
+        self.held: str | None = None
 
     def frame(self, obs: dict, pose: dict) -> None:
         self.writer.add_frame(obs["rgb"], obs["depth"], obs["instance"])
@@ -114,81 +123,79 @@ class TrajectoryRecorder:
 
     def step(self, action: dict, high_idx: int, success: bool, error: str | None,
              object_id: str | None) -> None:
+        name = action["action"]
+        if self.stop is not None:
+            raise ValueError(f"{name} after the Stop")
+        if name == "Stop":
+            self.stop = {"success": bool(success), "error": error}
+            return
         mask = action.get("mask")
         rle = ds.encode_mask(mask) if mask is not None else None
-        self.low_actions.append({
-            "high_idx": int(high_idx),
-            "api_action": {"action": action["action"], "object_id": object_id},
-            "discrete_action": {"action": action["action"], "args": {"mask": rle}},
-        })
+        self.low_actions.append(af.low_action(name, high_idx, rle, mask, object_id, self.held))
+        if success and name == "PickupObject":
+            self.held = object_id
+        elif success and name == "PutObject":
+            self.held = None
         self.success.append(bool(success))
         self.errors.append(error)
 
     def abort(self) -> None:
         self.writer.abort()
 
-    def finish(self, *, task: dict, tid: str, split: str, seed: int, episode: int,
+    def finish(self, *, task: dict, split: str, seed: int, episode: int,
                attempt: int, scene: dict, program: list[dict], language: dict,
-               goal_conditions, extras: dict | None = None) -> tuple[Path, dict]:
-        n_high = len(program)
-        high_pddl = [{"high_idx": k,
-                      "discrete_action": {"action": sg["action"],
-                                          "args": [sg["target"]] + ([sg["receptacle"]]
-                                                                    if "receptacle" in sg else [])},
-                      "planner_action": dict(sg)}
-                     for k, sg in enumerate(program)]
-        high_pddl.append({"high_idx": n_high, "discrete_action": {"action": "NoOp", "args": []},
-                          "planner_action": {"action": "NoOp"}})
+               goal_conditions, objects: list[dict] | None = None,
+               extras: dict | None = None) -> tuple[Path, dict]:
+        """``scene``: this suite's keys (``scene_id``, ``room_type``, ``layout_id``,
+        ``layout_seed``, ``placement_seed``, ``agent_start``, ...); ``objects``: the
+        movable objects' start poses (see :func:`ecl_sim.alfred_format.scene_block`)."""
+        if self.stop is None:
+            raise ValueError("the episode did not end with a Stop")
+        tid = self.writer.task_id
+        traj = af.traj_data(task_id=tid, task=task, scene=af.scene_block(scene, seed, objects),
+                            program=program, low_actions=self.low_actions,
+                            task_desc=language["task_desc"],
+                            high_descs=list(language["high_descs"]))
         frames = self.writer.frames
         ext = self.writer.rgb_format
-        images = []
-        for i in range(frames):
-            hi = self.low_actions[min(i, len(self.low_actions) - 1)]["high_idx"] \
-                if self.low_actions else 0
-            images.append({"low_idx": i, "high_idx": hi, "image_name": f"rgb_{i:05d}.{ext}"})
-        traj = {
-            "task_id": tid,
-            "task_type": task["task_type"],
-            "pddl_params": {k: task[k] for k in ("object_target", "parent_target",
-                                                  "mrecep_target", "toggle_target",
-                                                  "object_sliced")},
-            "scene": scene,
-            "plan": {"high_pddl": high_pddl, "low_actions": self.low_actions},
-            "images": images,
-            "turk_annotations": {"anns": [{"task_desc": language["task_desc"],
-                                           "high_descs": list(language["high_descs"])}]},
-            # --- ECL-Sim extras ---
+        meta = {
             "format_version": ds.FORMAT_VERSION,
             "split": split,
             "episode": int(episode),
             "attempt": int(attempt),
             "seed": int(seed),
             "task": dict(task),
-            "expert_steps": len(self.low_actions),
+            "expert_steps": len(self.low_actions) + 1,
+            "stop": dict(self.stop),
             "goal_conditions": [int(goal_conditions[0]), int(goal_conditions[1])],
             "frames": frames,
             "image_size": {"height": self.height, "width": self.width},
             "rgb_format": ext,
             "depth_scale": ds.DEPTH_SCALE,
-            "frame_files": {"rgb": f"{ds.FRAMES_DIR}/rgb_%05d.{ext}",
-                            "depth": f"{ds.FRAMES_DIR}/depth_%05d.png",
-                            "instance": f"{ds.FRAMES_DIR}/instance_%05d.png"},
+            "frame_files": {k: v.replace("000000000", "%09d")
+                            for k, v in ds.frame_names(0, ext).items()},
         }
-        traj.update(extras or {})
+        meta.update(extras or {})
         poses = {"pose": self.poses, "odometry": self.odometry, "success": self.success,
                  "error": self.errors,
                  "fields": {"pose": ["x", "y", "yaw_deg", "horizon_deg"],
                             "odometry": ["forward_m", "left_m", "yaw_rad", "horizon_rad"]}}
         try:
-            entry = self.writer.finish(traj, poses)
+            entry = self.writer.finish(traj, meta, poses)
         except BaseException:
             self.writer.abort()
             raise
         entry.update(episode=int(episode), attempt=int(attempt), seed=int(seed),
                      scene_id=scene["scene_id"], room_type=scene["room_type"],
-                     task_type=task["task_type"], goal_conditions=traj["goal_conditions"],
-                     expert_steps=traj["expert_steps"])
+                     task_type=task["task_type"], goal_conditions=meta["goal_conditions"],
+                     expert_steps=meta["expert_steps"])
         return self.writer.tmp, entry
+
+
+def trajectory_path(task: dict, scene: dict, seed: int) -> str:
+    """``<task folder>/<trial>`` of one attempt (ALFRED's layout)."""
+    num = af.scene_num(scene["room_type"], scene["layout_seed"], scene["placement_seed"])
+    return f"{af.task_folder(task, num)}/{af.trial_name(scene['scene_id'], seed)}"
 
 
 # --------------------------------------------------------------------------------------
@@ -232,13 +239,15 @@ class EnvProducer:
         from ecl_sim.expert import ExpertFailure, run_expert
         from ecl_sim.language import describe
         from ecl_sim.programs import build_program
-        from ecl_sim.tasks import knife_class, sample_task, task_id
+        from ecl_sim.tasks import knife_class, sample_task
 
         spec = self._spec(job.scene_id)
         task = sample_task(spec, np.random.default_rng(seed))
         if task is None:
             raise Rejected("no feasible task", expert_ran=False, detail=job.scene_id)
-        tid = task_id(task, spec.scene_id, seed)
+        scene = _scene_keys(spec)
+        path = trajectory_path(task, scene, seed)
+        tid = path.split("/")[1]
         program = build_program(task, knife=knife_class(spec) or "Knife")
         try:
             language = describe(task, program, np.random.default_rng([seed, 1]), split=job.split)
@@ -248,7 +257,7 @@ class EnvProducer:
         env = self.env
         obs, info = env.reset(seed=seed, options={"spec": spec, "task": task})
         split_dir = Path(job.out) / job.split
-        rec = TrajectoryRecorder(split_dir, tid, self.width, self.height, self.rgb_format)
+        rec = TrajectoryRecorder(split_dir, path, self.width, self.height, self.rgb_format)
         rrd = None
         try:
             if job.record:
@@ -261,8 +270,10 @@ class EnvProducer:
             def on_step(action, obs, info, sg):
                 rec.step(action, sg, info["success"], info["error"],
                          info["privileged"]["target"])
-                rec.frame(obs, info["privileged"]["agent"])
                 last["info"] = info
+                if rec.stop is not None:  # its view is the last frame's: not stored again
+                    return
+                rec.frame(obs, info["privileged"]["agent"])
                 if rrd:
                     rrd[0].log_step(len(rec.low_actions), obs, info, action=action["action"],
                                     subgoal=descs[sg] if sg < len(descs) else "Stop")
@@ -278,12 +289,6 @@ class EnvProducer:
                 raise RuntimeError("the expert's program differs from build_program's")
             priv = last["info"]["privileged"]
             state = priv["state"]
-            a = spec.agent_start
-            scene = {"scene_id": spec.scene_id, "room_type": spec.room_type,
-                     "layout_id": spec.layout_id,
-                     "agent_start": {"x": a.x, "y": a.y, "yaw": a.yaw, "horizon": a.horizon},
-                     "layout_seed": spec.layout_seed, "placement_seed": spec.placement_seed,
-                     "spec_sha256": ds.sha256_bytes(spec.to_json().encode())}
             extras = {
                 "final_state": state,
                 "final_state_sha256": ds.state_hash(state),
@@ -291,11 +296,11 @@ class EnvProducer:
                 "instance_table": {str(k): list(v) for k, v in sorted(priv["instances"].items())},
             }
             extras["renderer"] = "egl" if self.egl else "tiny"
-            tmp, entry = rec.finish(task=task, tid=tid, split=job.split, seed=seed,
+            tmp, entry = rec.finish(task=task, split=job.split, seed=seed,
                                     episode=job.episode, attempt=attempt, scene=scene,
                                     program=program, language=language,
                                     goal_conditions=(result["goal_met"], result["goal_total"]),
-                                    extras=extras)
+                                    objects=_object_poses(spec), extras=extras)
             if rrd:
                 rrd[0].close()
                 entry["_recording"] = (str(rrd[1]), str(rrd[2]))
@@ -309,6 +314,22 @@ class EnvProducer:
                 finally:
                     Path(rrd[1]).unlink(missing_ok=True)
             raise
+
+
+def _scene_keys(spec) -> dict:
+    """This suite's keys of a trajectory's ``scene`` (beside ALFRED's)."""
+    a = spec.agent_start
+    return {"scene_id": spec.scene_id, "room_type": spec.room_type,
+            "layout_id": spec.layout_id,
+            "agent_start": {"x": a.x, "y": a.y, "yaw": a.yaw, "horizon": a.horizon},
+            "layout_seed": spec.layout_seed, "placement_seed": spec.placement_seed,
+            "spec_sha256": ds.sha256_bytes(spec.to_json().encode())}
+
+
+def _object_poses(spec) -> list[dict]:
+    """The movable objects' start poses (ALFRED's ``object_poses``, in this suite's axes)."""
+    return [{"id": o.id, "x": o.pose.x, "y": o.pose.y, "z": o.pose.z, "yaw": o.pose.yaw}
+            for o in spec.objects]
 
 
 def _open_recording(job: Job, tid: str, instruction: str, width: int, height: int):
@@ -359,7 +380,6 @@ class SyntheticProducer:
 
     def attempt(self, job: Job, attempt: int, seed: int) -> tuple[Path, dict]:
         from ecl_sim.programs import build_program
-        from ecl_sim.tasks import task_id
         if attempt < int(self.reject.get(job.episode, 0)):
             raise Rejected("injected rejection")
         if job.episode in self.segfault_on:
@@ -368,10 +388,10 @@ class SyntheticProducer:
             raise ValueError(f"injected failure in episode {job.episode}")
         rng = np.random.default_rng(seed)
         task = dict(_SYNTH_TASK)
-        tid = task_id(task, job.scene_id, seed)
+        scene = _synthetic_scene(job.scene_id)
         program = build_program(task)
-        rec = TrajectoryRecorder(Path(job.out) / job.split, tid, self.width, self.height,
-                              self.rgb_format)
+        rec = TrajectoryRecorder(Path(job.out) / job.split, trajectory_path(task, scene, seed),
+                                 self.width, self.height, self.rgb_format)
         h, w = self.height, self.width
         pose = {"x": 1.0, "y": 1.0, "yaw": 0.0, "horizon": 30.0}
 
@@ -401,23 +421,35 @@ class SyntheticProducer:
                 odom = _synthetic_odometry(before, pose)
                 hi = min(t * len(program) // max(len(names) - 1, 1), len(program) - 1) \
                     if name != "Stop" else len(program)
-                rec.step(action, hi, True, None, "Apple_0" if "mask" in action else None)
-                last = obs(odom)
-                rec.frame(last, pose)
+                target = {"PickupObject": "Apple_0", "PutObject": "CounterTop_0"}.get(name)
+                rec.step(action, hi, True, None, target)
+                if name != "Stop":
+                    last = obs(odom)
+                    rec.frame(last, pose)
                 if self.delay:
                     time.sleep(self.delay)
-            scene = {"scene_id": job.scene_id, "room_type": job.scene_id.split("_")[0],
-                     "layout_id": job.scene_id.rsplit("_", 1)[0],
-                     "agent_start": {"x": 1.0, "y": 1.0, "yaw": 0.0, "horizon": 30.0}}
             language = {"task_desc": f"Put an apple on the counter ({seed}).",
                         "high_descs": [f"Step {k}." for k in range(len(program))]}
-            return rec.finish(task=task, tid=tid, split=job.split, seed=seed,
+            return rec.finish(task=task, split=job.split, seed=seed,
                               episode=job.episode, attempt=attempt, scene=scene,
                               program=program, language=language, goal_conditions=(1, 1),
                               extras={"synthetic": True})
         except BaseException:
             rec.abort()
             raise
+
+
+def _synthetic_scene(scene_id: str) -> dict:
+    """A scene's own keys from its id (``kitchen_0003_p1``; any other id reads as a
+    kitchen with seeds 0)."""
+    parts = scene_id.split("_")
+    room, layout, placement = "kitchen", 0, 0
+    if len(parts) == 3 and parts[0] in af.ROOM_DIGIT and parts[1].isdigit() \
+            and parts[2][1:].isdigit():
+        room, layout, placement = parts[0], int(parts[1]), int(parts[2][1:])
+    return {"scene_id": scene_id, "room_type": room, "layout_id": scene_id.rsplit("_", 1)[0],
+            "layout_seed": layout, "placement_seed": placement,
+            "agent_start": {"x": 1.0, "y": 1.0, "yaw": 0.0, "horizon": 30.0}}
 
 
 def _synthetic_odometry(before: dict, after: dict) -> list[float]:
@@ -461,18 +493,32 @@ def run_job(producer, job: Job) -> dict:
 
 @dataclass
 class GenerateWorker:
-    """The pool worker of a generation run: all attempts of one episode per job."""
+    """The pool worker of a generation run: all attempts of one episode per job.
+
+    It times itself, whatever runs it: ``result["timing"]["run_s"]`` (this job) and, on
+    the first job after a ``setup``, ``setup_s`` (imports and env construction), so the
+    summary's timing is real under Ray too (whose actors report nothing else)."""
 
     producer: object
+    _setup_s: float | None = field(default=None, repr=False)
 
     def setup(self) -> None:
+        t = time.perf_counter()
         self.producer.setup()
+        self._setup_s = time.perf_counter() - t
 
     def close(self) -> None:
         self.producer.close()
 
     def run(self, job: Job) -> dict:
-        return run_job(self.producer, job)
+        t = time.perf_counter()
+        result = run_job(self.producer, job)
+        timing = result.setdefault("timing", {})
+        timing["run_s"] = time.perf_counter() - t
+        if self._setup_s is not None:
+            timing["worker_setup_s"] = self._setup_s
+            self._setup_s = None
+        return result
 
 
 def _remove_tmp_of(split_dir: Path, pid: int | None) -> None:
@@ -599,7 +645,7 @@ def _generate_locked(split, episodes, out, split_dir, scene_ids, producer, worke
         bar = tqdm(total=len(jobs), unit="traj", desc=f"generate {split}", dynamic_ncols=True,
                    smoothing=0.1)
 
-    timing = {"run_s": 0.0, "startup_s": [], "parent_s": 0.0}
+    timing = {"run_s": 0.0, "startup_s": [], "setup_s": [], "parent_s": 0.0}
 
     def on_result(job: Job, result: dict) -> None:
         t = time.perf_counter()
@@ -611,6 +657,8 @@ def _generate_locked(split, episodes, out, split_dir, scene_ids, producer, worke
         timing["run_s"] += worker_timing.get("run_s", 0.0)
         if "startup_s" in worker_timing:
             timing["startup_s"].append(worker_timing["startup_s"])
+        if "worker_setup_s" in worker_timing:
+            timing["setup_s"].append(worker_timing["worker_setup_s"])
 
     def record_result(job: Job, result: dict) -> None:
         for reason, ran, *detail in result.get("rejections", []):
@@ -691,22 +739,27 @@ def _generate_locked(split, episodes, out, split_dir, scene_ids, producer, worke
         if stats["frames"] else None,
         "seconds": round(seconds, 3),
         "traj_per_min": round(acc / seconds * 60, 2) if seconds > 0 else None,
-        "timing": _timing_summary(timing, seconds, workers),
+        "timing": _timing_summary(timing, seconds, workers, executor),
         "cleanup": {k: v for k, v in cleanup.items() if k != "entries"},
         "dataset": card["splits"].get(split),
     }
 
 
-def _timing_summary(timing: dict, seconds: float, workers: int) -> dict:
+def _timing_summary(timing: dict, seconds: float, workers: int, executor: str = "local") -> dict:
     """Where a run's wall time went: ``startup_s`` (slowest worker process from spawn to
-    its first job: interpreter, imports, env), ``worker_run_s`` (all workers' time in
-    jobs), ``parent_s`` (this process handling results: commits, manifest),
-    ``utilisation`` (``worker_run_s`` over ``seconds`` x workers)."""
+    its first job: interpreter, imports, env; local workers only: Ray starts its actors
+    out of sight), ``setup_s`` (slowest worker's imports and env construction, either
+    executor), ``worker_run_s`` (all workers' time in jobs), ``parent_s`` (this process
+    handling results: commits, manifest), ``utilisation`` (``worker_run_s`` over
+    ``seconds`` x workers)."""
     slots = max(workers, 1)
-    return {"startup_s": round(max(timing["startup_s"], default=0.0), 3),
-            "worker_run_s": round(timing["run_s"], 3),
-            "parent_s": round(timing["parent_s"], 3),
-            "utilisation": round(timing["run_s"] / (seconds * slots), 3) if seconds > 0 else None}
+    out = {"setup_s": round(max(timing["setup_s"], default=0.0), 3),
+           "worker_run_s": round(timing["run_s"], 3),
+           "parent_s": round(timing["parent_s"], 3),
+           "utilisation": round(timing["run_s"] / (seconds * slots), 3) if seconds > 0 else None}
+    if executor != "ray":
+        out["startup_s"] = round(max(timing["startup_s"], default=0.0), 3)
+    return dict(sorted(out.items()))
 
 
 # --------------------------------------------------------------------------------------

@@ -2,7 +2,9 @@
 
 :func:`replay` re-executes a trajectory's low-level actions in a *fresh* env built from
 the recorded scene, task and seed, passing each interaction's run-length-encoded mask
-(never the privileged ``object_id``), and compares every frame with the stored one:
+(never the privileged ``objectId``), then the ``Stop`` that ALFRED's format leaves
+implied, and compares every frame with the stored one (the view after the Stop with the
+final frame):
 RGB pixel for pixel (PNG; for JPEG the re-encoded bytes), depth in stored millimetres,
 instance ids, the agent pose, each action's success, and at the end the world-state
 snapshot (by its sha256). The first difference found is reported.
@@ -109,22 +111,24 @@ def replay(traj_dir: str | Path, scenes_root: str | Path | None = None,
             return {**out, **_mismatch(0, *bad, checked)}
         checked = 1
         lows = data["plan"]["low_actions"]
-        for t, low in enumerate(lows):
-            name = low["discrete_action"]["action"]
-            rle = low["discrete_action"]["args"].get("mask")
+        for t, low in enumerate(lows + [None]):
+            name = low["api_action"]["action"] if low is not None else "Stop"
             action = {"action": name}
+            rle = low["discrete_action"]["args"].get("mask") if low is not None else None
             if rle is not None:
                 action["mask"] = ds.decode_mask(rle, (h, w))
             obs, _, terminated, truncated, info = env.step(action)
-            if bool(info["success"]) != bool(poses["success"][t]):
-                return {**out, **_mismatch(t + 1, "success",
+            want = poses["success"][t] if low is not None else data["stop"]["success"]
+            if bool(info["success"]) != bool(want):
+                return {**out, **_mismatch(min(t + 1, len(lows)), "success",
                                            f"action {t} ({name}) success stored "
-                                           f"{poses['success'][t]} vs replayed {info['success']} "
+                                           f"{want} vs replayed {info['success']} "
                                            f"({info['error']})", checked)}
-            bad = check(t + 1, obs, info)
+            frame = t + 1 if low is not None else len(lows)  # Stop: the view stays
+            bad = check(frame, obs, info)
             if bad:
-                return {**out, **_mismatch(t + 1, *bad, checked)}
-            checked += 1
+                return {**out, **_mismatch(frame, *bad, checked)}
+            checked += int(low is not None)
         state = info["privileged"]["state"]
         if "final_state_sha256" in data and ds.state_hash(state) != data["final_state_sha256"]:
             rec = data.get("final_state", {}).get("objects", {})
@@ -171,11 +175,11 @@ def _expand(paths) -> list[Path]:
         if (p / ds.TRAJ_JSON).exists():
             out.append(p)
         elif (p / ds.MANIFEST).exists():
-            out.extend(p / tid for tid in ds.read_manifest(p))
+            out.extend(p / e.get("path", tid) for tid, e in ds.read_manifest(p).items())
         elif p.is_dir() and any((c / ds.MANIFEST).exists() for c in p.iterdir() if c.is_dir()):
             for c in sorted(p.iterdir()):
                 if (c / ds.MANIFEST).exists():
-                    out.extend(c / tid for tid in ds.read_manifest(c))
+                    out.extend(c / e.get("path", tid) for tid, e in ds.read_manifest(c).items())
         else:
             out.append(p)  # let replay report it
     return out

@@ -11,11 +11,11 @@ files (small per-trajectory metadata is kept; images are decoded only in
     odometry     float32 [4] (forward m, left m, yaw rad, horizon rad) of the action that
                  led to this frame (zeros for frame 0)
     pose         float32 [4] (x m, y m, yaw deg, horizon deg), privileged
-    high_idx     int64 subgoal being executed from this frame (len(plan) = the final NoOp)
+    high_idx     int64 subgoal being executed from this frame (the last frame: the NoOp's)
     subgoal_start, subgoal_end   int64 first / last frame index of that subgoal's actions
     is_subgoal_start             bool: frame == subgoal_start
     action       int64 index into ecl_sim.actions.ACTIONS of the action taken from this
-                 frame; -1 for the last frame
+                 frame; -1 for the last frame (the implied Stop)
     action_mask  bool [H, W] that action's interaction mask (all False if none)
     task_desc, high_desc         str instruction texts (high_desc "" for the NoOp)
     traj, frame  int64 indices; task_id str
@@ -55,13 +55,13 @@ class _Index:
         self.dirs: list[Path] = []
         self.meta: list[dict] = []
         for tid, entry in entries.items():
-            d = split_dir / tid
+            d = split_dir / entry.get("path", tid)
             data = ds.load_trajectory(d, verify=verify, entry=entry)
             lows = data["plan"]["low_actions"]
             n = data["frames"]
             actions = np.full(n, -1, np.int64)
-            actions[:len(lows)] = [ACTION_INDEX[a["discrete_action"]["action"]] for a in lows]
-            high = np.array([im["high_idx"] for im in data["images"]], np.int64)
+            actions[:len(lows)] = [ACTION_INDEX[a["api_action"]["action"]] for a in lows]
+            high = ds.frame_high_idx(data)
             starts = np.zeros(n, np.int64)
             ends = np.zeros(n, np.int64)
             k = 0

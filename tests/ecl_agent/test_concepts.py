@@ -17,7 +17,10 @@ def step(action, args, i):
 
 
 def traj(highs, plan):
-    return {"images": [{"high_idx": h} for h in highs], "plan": {"high_pddl": plan}}
+    """``highs``: every frame's subgoal; ALFRED's ``images`` list all but the final frame
+    (which belongs to the terminal NoOp, the last entry of ``plan``)."""
+    assert highs[-1] == len(plan) - 1
+    return {"images": [{"high_idx": h} for h in highs[:-1]], "plan": {"high_pddl": plan}}
 
 
 def test_every_catalog_class_has_a_distinct_phrase():

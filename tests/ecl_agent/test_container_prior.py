@@ -10,7 +10,7 @@ from ecl_sim.catalog import CATALOG
 
 
 def _act(name, oid):
-    return {"api_action": {"action": name, "object_id": oid}}
+    return {"api_action": {"action": name, "objectId": oid}}
 
 
 def test_pairs_count_only_pickups_right_after_an_open():

@@ -1,5 +1,6 @@
-"""The on-disk format: RLE masks, frame codecs, atomic writes, manifests, corruption errors,
-and the PyTorch views. Uses the env-free SyntheticProducer (fast, same format)."""
+"""The on-disk format (version 2: ALFRED's layout): run-length masks, frame codecs, atomic
+writes, manifests, corruption errors, and the PyTorch views. Uses the env-free
+SyntheticProducer (fast, same format)."""
 
 import json
 import os
@@ -21,8 +22,8 @@ def test_rle_round_trip_random_masks(density):
         h, w = rng.integers(1, 60, size=2)
         m = rng.random((h, w)) < density
         rle = ds.encode_mask(m)
-        assert len(rle) % 2 == 0
-        starts, lengths = rle[0::2], rle[1::2]
+        assert all(isinstance(r, list) and len(r) == 2 for r in rle)  # ALFRED's pairs
+        starts, lengths = [r[0] for r in rle], [r[1] for r in rle]
         assert all(b > a for a, b in zip(starts, starts[1:]))  # ascending
         assert all(l > 0 for l in lengths)
         # maximal runs: consecutive runs never touch
@@ -35,18 +36,19 @@ def test_rle_known_values_and_blobs():
     m = np.zeros((3, 4), bool)
     m[0, 1:3] = True
     m[1, 3] = m[2, 0] = True  # wraps across the row end: one run of 2
-    assert ds.encode_mask(m) == [1, 2, 7, 2]
+    assert ds.encode_mask(m) == [[1, 2], [7, 2]]
     assert ds.encode_mask(np.zeros((5, 5), bool)) == []
-    assert ds.encode_mask(np.ones((2, 3), bool)) == [0, 6]
+    assert ds.encode_mask(np.ones((2, 3), bool)) == [[0, 6]]
     blob = np.zeros((300, 300), bool)
     blob[100:180, 50:140] = True  # an object mask: one run per row
     rle = ds.encode_mask(blob)
-    assert len(rle) == 2 * 80
+    assert len(rle) == 80 and rle[0] == [100 * 300 + 50, 90]
     np.testing.assert_array_equal(ds.decode_mask(rle, blob.shape), blob)
     assert not ds.decode_mask(None, (4, 4)).any()
 
 
-@pytest.mark.parametrize("bad", [[0], [5, 0], [3, 2, 1, 1], [0, 17]])
+@pytest.mark.parametrize("bad", [[0], [[5, 0]], [[3, 2], [1, 1]], [[0, 17]], [0, 17],
+                                 [[1, 2, 3]]])
 def test_rle_decode_rejects_malformed(bad):
     with pytest.raises(ValueError, match="mask rle"):
         ds.decode_mask(bad, (4, 4))
@@ -85,8 +87,14 @@ def test_round_trip(synth):
     root, dirs = synth
     d = dirs[0]
     data = ds.load_trajectory(d)
-    assert data["frames"] == len(data["images"]) == data["expert_steps"] + 1 == 9
-    assert data["task_id"] == d.name
+    # 7 actions and the Stop: 7 low actions, one image each, and the final frame
+    assert data["frames"] == len(data["images"]) + 1 == data["expert_steps"] == 8
+    assert data["stop"] == {"success": True, "error": None}
+    assert data["task_id"] == d.name and d.name.startswith("trial_")
+    assert d.parent.name == "pick_and_place_simple-Apple-None-CounterTop-" + \
+        str(data["scene"]["scene_num"])
+    assert d.parent.parent == root / "train"
+    assert json.loads((d / ds.TRAJ_JSON).read_text()).keys() == set(ds.ALFRED_KEYS)
     assert set(data["pddl_params"]) == {"object_target", "parent_target", "mrecep_target",
                                         "toggle_target", "object_sliced"}
     assert set(data["scene"]) >= {"scene_id", "room_type", "layout_id", "agent_start"}
@@ -96,8 +104,8 @@ def test_round_trip(synth):
     ann = data["turk_annotations"]["anns"]
     assert len(ann) == 1 and len(ann[0]["high_descs"]) == len(high) - 1
     lows = data["plan"]["low_actions"]
-    masked = [a for a in lows if a["discrete_action"]["args"]["mask"] is not None]
-    assert masked and all(a["api_action"]["object_id"] for a in masked)
+    masked = [a for a in lows if "mask" in a["discrete_action"]["args"]]
+    assert masked and all(a["api_action"]["objectId"] for a in masked)
     # frames decode to what the format promises
     f = ds.load_frame(d, 3)
     h, w = data["image_size"]["height"], data["image_size"]["width"]
@@ -110,10 +118,13 @@ def test_round_trip(synth):
     inst = ds.load_frame(d, t)["instance"]
     assert mask.any() and len(np.unique(inst[mask])) == 1 and (inst[~mask] != inst[mask][0]).all()
     # manifest lists every file with its real checksum
-    entry = ds.read_manifest(d.parent)[d.name]
+    entry = ds.read_manifest(d.parent.parent)[d.name]
     assert set(entry["files"]) == {str(p.relative_to(d)) for p in d.rglob("*") if p.is_file()}
     assert entry["bytes"] == sum(p.stat().st_size for p in d.rglob("*") if p.is_file())
     assert [x["task_id"] for x in ds.iter_trajectories(root, "train")] == [p.name for p in dirs]
+    # the final frame is the file after the last listed image (E.T.'s convention)
+    last = int(data["images"][-1]["image_name"].split(".")[0]) + 1
+    assert (d / ds.RGB_DIR / f"{last:09d}.png").is_file() and last == data["frames"] - 1
 
 
 def test_dataset_card(synth):
@@ -122,7 +133,13 @@ def test_dataset_card(synth):
     assert card["splits"]["train"]["trajectories"] == 3
     assert card["splits"]["train"]["by_task_type"] == {"pick_and_place_simple": 3}
     assert card["splits"]["train"]["by_room_type"] == {"kitchen": 2, "bathroom": 1}
-    assert "| train | 3 |" in (root / ds.CARD_MD).read_text()
+    assert card["format_version"] == ds.FORMAT_VERSION == 2
+    md = (root / ds.CARD_MD).read_text()
+    assert "| train | 3 |" in md and "Format version 2" in md
+    # ALFRED's splits file lists every trajectory as <task>/<trial>, as its loader joins it
+    splits = json.loads((root / ds.SPLITS_JSON).read_text())
+    assert [(t["repeat_idx"], root / "train" / t["task"]) for t in splits["train"]] == \
+        [(0, d) for d in ds.trajectory_dirs(root, "train")]
 
 
 def test_truncated_json_names_file(synth):
@@ -138,21 +155,21 @@ def test_truncated_json_names_file(synth):
 
 def test_missing_frame_names_file(synth):
     _, dirs = synth
-    p = dirs[1] / "frames" / "depth_00004.png"
+    p = dirs[1] / ds.DEPTH_DIR / "000000004.png"
     p.unlink()
-    with pytest.raises(ds.DatasetError, match="depth_00004.png: missing"):
+    with pytest.raises(ds.DatasetError, match="ecl_depth/000000004.png: missing"):
         ds.load_trajectory(dirs[1])
-    with pytest.raises(ds.DatasetError, match="depth_00004.png: missing frame"):
+    with pytest.raises(ds.DatasetError, match="000000004.png: missing frame"):
         ds.load_frame(dirs[1], 4)
 
 
 def test_bad_checksum_names_file(synth):
     _, dirs = synth
-    p = dirs[2] / "frames" / "rgb_00002.png"
+    p = dirs[2] / ds.RGB_DIR / "000000002.png"
     data = bytearray(p.read_bytes())
     data[-20] ^= 0xFF  # one flipped byte, same size
     p.write_bytes(bytes(data))
-    with pytest.raises(ds.DatasetError, match=r"rgb_00002.png: checksum mismatch"):
+    with pytest.raises(ds.DatasetError, match=r"raw_images/000000002.png: checksum mismatch"):
         ds.load_trajectory(dirs[2])
     ds.load_trajectory(dirs[1])  # the others are fine
 
@@ -179,28 +196,33 @@ def test_atomic_write_leaves_nothing_when_writer_raises(tmp_path):
             yield np.zeros((4, 4, 3), np.uint8), np.ones((4, 4)), np.zeros((4, 4), np.int32)
         raise RuntimeError("boom")
     with pytest.raises(RuntimeError, match="boom"):
-        ds.write_trajectory(split, {"task_id": "t0", "frames": 3}, frames(), {})
-    assert not any(p.name.startswith(".tmp") or p.name == "t0" for p in split.iterdir())
+        ds.write_trajectory(split, {"task_id": "t0"}, frames(), {})
+    assert not any(p.name.startswith(".tmp") or p.name == "task" for p in split.iterdir())
 
 
 def test_commit_is_rename_then_manifest(tmp_path):
     split = tmp_path / "valid_seen"
     frames = [(np.zeros((4, 4, 3), np.uint8), np.ones((4, 4)), np.zeros((4, 4), np.int32))]
-    tmp, entry = ds.write_trajectory(split, {"task_id": "t1", "frames": 1}, frames, {"pose": []})
-    assert tmp.name.startswith(".tmp-t1-") and not (split / "t1").exists()
+    tmp, entry = ds.write_trajectory(split, {"task_id": "t1"}, frames, {"pose": []},
+                                     path="look-x/t1")
+    assert tmp.name.startswith(".tmp-t1-") and not (split / "look-x").exists()
     assert ds.read_manifest(split) == {}
     ds.commit_trajectory(tmp, entry)
-    assert (split / "t1" / ds.TRAJ_JSON).exists() and not tmp.exists()
+    assert (split / "look-x" / "t1" / ds.TRAJ_JSON).exists() and not tmp.exists()
     assert list(ds.read_manifest(split)) == ["t1"]
-    tmp2, entry2 = ds.write_trajectory(split, {"task_id": "t1", "frames": 1}, frames, {})
+    assert ds.read_manifest(split)["t1"]["path"] == "look-x/t1"
+    # a trial id is unique in its split, whichever task folder it would go to
+    tmp2, entry2 = ds.write_trajectory(split, {"task_id": "t1"}, frames, {}, path="other-y/t1")
     with pytest.raises(FileExistsError):
         ds.commit_trajectory(tmp2, entry2)
+    with pytest.raises(ValueError, match="trajectory path"):
+        ds.write_trajectory(split, {"task_id": "t2"}, frames, {}, path="t2")
 
 
 def test_prepare_split_cleans_leftovers(synth):
     root, dirs = synth
     split = root / "train"
-    (split / ".tmp-foo-123" / "frames").mkdir(parents=True)
+    (split / ".tmp-foo-123" / ds.RGB_DIR).mkdir(parents=True)
     lines = (split / ds.MANIFEST).read_text().splitlines(keepends=True)
     # kill during the append: the last line is torn
     (split / ds.MANIFEST).write_text("".join(lines[:2]) + lines[2][:30])
@@ -209,10 +231,11 @@ def test_prepare_split_cleans_leftovers(synth):
         ds.read_manifest(split, strict=True)
     r = ds.prepare_split(split)
     assert r["removed_tmp"] == [".tmp-foo-123"]
-    assert r["removed_orphans"] == [dirs[2].name]
+    assert r["removed_orphans"] == [f"{dirs[2].parent.name}/{dirs[2].name}"]
     assert r["manifest_repaired"]
     assert (split / ds.MANIFEST).read_text() == "".join(lines[:2])
     assert not dirs[2].exists() and dirs[0].exists()
+    assert not dirs[2].parent.exists()  # its task folder held nothing else
     # a folder that is not a trajectory is never deleted
     (split / "notes").mkdir()
     (split / "notes" / "readme.txt").write_text("mine")
@@ -232,12 +255,12 @@ def test_torch_frames_random_access(synth):
     from ecl_sim.torch_dataset import Frames
     root, dirs = synth
     fr = Frames(root, "train")
-    assert len(fr) == 27 and fr.trajectories == 3
+    assert len(fr) == 24 and fr.trajectories == 3
     rng = np.random.default_rng(1)
     for idx in rng.permutation(len(fr))[:10]:
         item = fr[int(idx)]
         t, i = int(item["traj"]), int(item["frame"])
-        assert t * 9 + i == idx
+        assert t * 8 + i == idx
         raw = ds.load_frame(dirs[t], i)
         assert torch.equal(item["rgb"], torch.from_numpy(raw["rgb"]))
         assert torch.equal(item["depth"], torch.from_numpy(raw["depth"]))
@@ -245,16 +268,18 @@ def test_torch_frames_random_access(synth):
         assert item["pose"].tolist() == pytest.approx(data["poses"]["pose"][i])
         lows = data["plan"]["low_actions"]
         if i < len(lows):
-            assert ACTIONS[int(item["action"])] == lows[i]["discrete_action"]["action"]
+            assert ACTIONS[int(item["action"])] == lows[i]["api_action"]["action"]
             assert int(item["high_idx"]) == lows[i]["high_idx"]
-        else:
+            assert bool(item["action_mask"].any()) == ("mask" in lows[i]["discrete_action"]["args"])
+        else:  # the final frame: the implied Stop, the terminal NoOp
             assert int(item["action"]) == -1
+            assert int(item["high_idx"]) == len(data["plan"]["high_pddl"]) - 1
         s, e = int(item["subgoal_start"]), int(item["subgoal_end"])
-        hi = [im["high_idx"] for im in data["images"]]
+        hi = ds.frame_high_idx(data).tolist()
         assert s <= i <= e and set(hi[s:e + 1]) == {hi[i]}
         assert (s == 0 or hi[s - 1] != hi[i]) and (e == len(hi) - 1 or hi[e + 1] != hi[i])
         assert item["task_desc"] == data["turk_annotations"]["anns"][0]["task_desc"]
-    assert fr[-1]["frame"] == 8
+    assert fr[-1]["frame"] == 7
     with pytest.raises(IndexError):
         fr[len(fr)]
     chw = Frames(root, "train", rgb="float_chw")[4]["rgb"]
@@ -265,10 +290,10 @@ def test_torch_frames_reads_on_demand(synth):
     from ecl_sim.torch_dataset import Frames
     root, dirs = synth
     fr = Frames(root, "train")
-    os.unlink(dirs[1] / "frames" / "rgb_00003.png")  # indexing did not read it ...
+    os.unlink(dirs[1] / ds.RGB_DIR / "000000003.png")  # indexing did not read it ...
     fr[0]
-    with pytest.raises(ds.DatasetError, match="rgb_00003.png"):  # ... a lookup does
-        fr[9 + 3]
+    with pytest.raises(ds.DatasetError, match="000000003.png"):  # ... a lookup does
+        fr[8 + 3]
 
 
 def test_frame_pairs_only_with_baseline(synth):
@@ -276,7 +301,7 @@ def test_frame_pairs_only_with_baseline(synth):
     root, dirs = synth
     pairs = FramePairs(root, "train", num_sources=1)
     data = ds.load_trajectory(dirs[0], verify=False)
-    names = [a["discrete_action"]["action"] for a in data["plan"]["low_actions"]]
+    names = [a["api_action"]["action"] for a in data["plan"]["low_actions"]]
     moves = sum(n == "MoveAhead" for n in names)
     assert len(pairs) == 3 * 2 * moves  # each MoveAhead gives a pair in both directions
     for k in range(len(pairs)):
@@ -339,3 +364,17 @@ def test_frame_pairs_window_takes_one_sided_sources(synth):
         assert len(srcs) == 2 and i not in srcs and len(set(srcs)) == 2
     with pytest.raises(ValueError, match="window"):
         FramePairs(root, "train", window=0)
+
+
+def test_version_1_trajectory_is_refused_with_the_conversion(tmp_path):
+    old = tmp_path / "train" / "pick_and_place_simple-Apple-None-CounterTop-kitchen_0000_p0-s1"
+    (old / "frames").mkdir(parents=True)
+    (old / ds.TRAJ_JSON).write_text(json.dumps({"format_version": 1, "frames": 1}))
+    with pytest.raises(ds.DatasetError, match="format version 1.*ecl dataset convert"):
+        ds.load_trajectory(old)
+
+
+def test_frame_high_idx_gives_the_final_frame_the_noop():
+    traj = {"images": [{"high_idx": 0}, {"high_idx": 0}, {"high_idx": 1}],
+            "plan": {"high_pddl": [{}, {}, {}]}}
+    assert ds.frame_high_idx(traj).tolist() == [0, 0, 1, 2]

@@ -22,11 +22,11 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 def _snapshot(root: Path, split: str = "train") -> dict:
-    """task id -> {file: sha256} as found on disk (not trusting the manifest)."""
+    """<task>/<trial> -> {file: sha256} as found on disk (not trusting the manifest)."""
     split_dir = root / split
     out = {}
-    for d in sorted(p for p in split_dir.iterdir() if p.is_dir()):
-        out[d.name] = {str(f.relative_to(d)): ds.sha256_file(f)
+    for d in sorted(p for p in split_dir.glob("*/*") if p.is_dir()):
+        out[f"{d.parent.name}/{d.name}"] = {str(f.relative_to(d)): ds.sha256_file(f)
                        for f in sorted(d.rglob("*")) if f.is_file()}
     return out
 
@@ -42,7 +42,8 @@ def test_seeds_and_scenes_are_deterministic(tmp_path):
         assert e["attempt"] == attempt
         assert e["seed"] == episode_seed("train", k, attempt, 0)
         assert e["scene_id"] == scenes[k % len(scenes)]
-        assert e["task_id"].endswith(f"-{scenes[k]}-s{e['seed']}")
+        assert e["task_id"] == f"trial_{scenes[k]}_s{e['seed']}"
+        assert e["path"].endswith("/" + e["task_id"])
     assert episode_seed("train", 0, 0, 0) != episode_seed("train", 0, 0, 1)
     assert episode_seed("train", 0, 0) != episode_seed("valid_seen", 0, 0)
 
@@ -57,6 +58,8 @@ def test_same_seed_identical_files_across_worker_counts(tmp_path):
     tid = next(iter(sa))
     assert ((tmp_path / "a" / "train" / tid / ds.TRAJ_JSON).read_bytes()
             == (tmp_path / "b" / "train" / tid / ds.TRAJ_JSON).read_bytes())
+    assert (tmp_path / "a" / ds.SPLITS_JSON).read_bytes() == \
+        (tmp_path / "b" / ds.SPLITS_JSON).read_bytes()
     c = generate("train", 4, tmp_path / "c", workers=0, producer=prod, seed=1, progress=False)
     assert c["accepted"] == 4 and not set(_snapshot(tmp_path / "c")) & set(sa)
 
@@ -79,6 +82,7 @@ def test_summary_accounts_for_start_up_and_worker_time(tmp_path):
                  producer=SyntheticProducer(delay=0.02))
     t = s["timing"]
     assert t["startup_s"] > 0  # spawning a process and importing take time
+    assert 0 <= t["setup_s"] <= t["startup_s"]  # the worker's own set-up is part of it
     assert t["worker_run_s"] >= 4 * 5 * 0.02  # every job's frames slept
     assert 0 < t["utilisation"] <= 1 and 0 <= t["parent_s"] < s["seconds"]
     rates = _throughput(s)
@@ -228,6 +232,23 @@ def test_ray_missing_is_a_clear_error(tmp_path, monkeypatch):
         cmd_generate(args)
 
 
+def test_worker_times_itself_so_any_executor_reports_real_timing(tmp_path):
+    """Ray's actors report no process timing: the generation worker measures its own
+    set-up and job time, and the summary leaves out only what Ray hides (start-up)."""
+    from ecl_sim.generate import GenerateWorker, Job, _timing_summary
+    w = GenerateWorker(SyntheticProducer(delay=0.01))
+    w.setup()
+    jobs = [Job("train", k, "kitchen_0000_p0", 0, 2, str(tmp_path)) for k in range(2)]
+    first, second = w.run(jobs[0]), w.run(jobs[1])
+    assert first["status"] == second["status"] == "accepted"
+    assert first["timing"]["run_s"] >= 5 * 0.01 and second["timing"]["run_s"] >= 5 * 0.01
+    assert "worker_setup_s" in first["timing"] and "worker_setup_s" not in second["timing"]
+    timing = {"run_s": 0.5, "startup_s": [], "setup_s": [0.2], "parent_s": 0.1}
+    ray = _timing_summary(timing, 1.0, 2, "ray")
+    assert ray == {"parent_s": 0.1, "setup_s": 0.2, "utilisation": 0.25, "worker_run_s": 0.5}
+    assert _timing_summary(timing, 1.0, 2)["startup_s"] == 0.0
+
+
 def test_ray_executor(tmp_path):
     pytest.importorskip("ray")
     s = generate("train", 3, tmp_path / "ray", workers=2, executor="ray", progress=False,
@@ -236,6 +257,8 @@ def test_ray_executor(tmp_path):
     generate("train", 3, tmp_path / "ref", workers=0, progress=False,
                    producer=SyntheticProducer(raise_on=(1,)))
     assert _snapshot(tmp_path / "ray") == _snapshot(tmp_path / "ref")
+    t = s["timing"]
+    assert "startup_s" not in t and t["worker_run_s"] > 0 and t["utilisation"] > 0
 
 
 # --- the real expert ----------------------------------------------------------------------

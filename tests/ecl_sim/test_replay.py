@@ -38,9 +38,9 @@ def real(tmp_path_factory):
 
 def _copy(src, tmp_path):
     """A writable copy of one trajectory (with its manifest line) to tamper with."""
-    dst = tmp_path / "train" / src.name
+    dst = tmp_path / "train" / src.parent.name / src.name
     shutil.copytree(src, dst)
-    ds.append_manifest(dst.parent, ds.read_manifest(src.parent)[src.name])
+    ds.append_manifest(tmp_path / "train", ds.read_manifest(src.parent.parent)[src.name])
     return dst
 
 
@@ -60,9 +60,10 @@ def test_replay_uses_masks_not_object_ids(real, tmp_path):
     data = json.loads(p.read_text())
     n = 0
     for low in data["plan"]["low_actions"]:
-        if low["api_action"]["object_id"]:
-            low["api_action"]["object_id"] = "NoSuchObject_99"
-            n += 1
+        for key in ("objectId", "receptacleObjectId"):
+            if low["api_action"].get(key):
+                low["api_action"][key] = "NoSuchObject_99"
+                n += 1
     assert n > 0
     p.write_text(json.dumps(data))
     assert replay(d, scenes_root=root, verify=False)["matched"]
@@ -75,7 +76,7 @@ def test_tampered_frame_is_reported(real, tmp_path):
     depth = ds.load_frame_raw(d, 3)["depth"].copy()
     depth[10, 20] += 7
     (d / rel).write_bytes(ds.encode_u16(depth))
-    with pytest.raises(ds.DatasetError, match="depth_00003.png: checksum mismatch"):
+    with pytest.raises(ds.DatasetError, match="ecl_depth/000000003.png: checksum mismatch"):
         replay(d, scenes_root=root)
     r = replay(d, scenes_root=root, verify=False)
     assert not r["matched"]
@@ -89,15 +90,32 @@ def test_wrong_mask_is_reported(real, tmp_path):
     p = d / ds.TRAJ_JSON
     data = json.loads(p.read_text())
     lows = data["plan"]["low_actions"]
-    t = next(i for i, a in enumerate(lows) if a["discrete_action"]["args"]["mask"])
+    t = next(i for i, a in enumerate(lows) if a["discrete_action"]["args"].get("mask"))
     # point the first interaction at a single room-shell pixel: the action must fail
     inst = ds.load_frame(d, t)["instance"]
     r0, c0 = np.argwhere(inst == 0)[0]
-    lows[t]["discrete_action"]["args"]["mask"] = [int(r0 * SIZE + c0), 1]
+    lows[t]["discrete_action"]["args"]["mask"] = [[int(r0 * SIZE + c0), 1]]
     p.write_text(json.dumps(data))
     r = replay(d, scenes_root=root, verify=False)
     assert not r["matched"]
     assert r["first_mismatch"]["field"] == "success" and r["first_mismatch"]["frame"] == t + 1
+
+
+def test_the_implied_stop_is_replayed_and_checked(real, tmp_path):
+    """ALFRED's format has no Stop low action: replay issues it, checks its success
+    against ``ecl_meta.stop`` and the view after it against the final frame."""
+    root, _, dirs = real
+    d = _copy(dirs[0], tmp_path)
+    data = ds.load_trajectory(d, verify=False)
+    assert data["stop"]["success"] and data["expert_steps"] == len(data["plan"]["low_actions"]) + 1
+    p = d / ds.META_JSON
+    meta = json.loads(p.read_text())
+    meta["stop"]["success"] = False
+    p.write_text(json.dumps(meta))
+    r = replay(d, scenes_root=root, verify=False)
+    assert r["first_mismatch"]["field"] == "success"
+    assert "(Stop)" in r["first_mismatch"]["detail"]
+    assert r["frames_checked"] == data["frames"]  # every stored frame matched before it
 
 
 def test_cli_replay(real, capsys, tmp_path):
@@ -117,7 +135,7 @@ def test_cli_replay(real, capsys, tmp_path):
         (bad / ds.frame_names(2)["rgb"]).unlink()
         with pytest.raises(ReplayMismatch, match="1 of 1"):
             cmd_replay(ap.parse_args([str(bad)]))
-        assert "rgb_00002.png" in capsys.readouterr().out
+        assert "raw_images/000000002.png" in capsys.readouterr().out
     finally:
         rp.replay = orig
 
