@@ -49,7 +49,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ecl_sim.catalog import CATALOG
-from ecl_sim.language_rooms import Room, relation_classes, room_from
+from ecl_sim.language_rooms import ROOM_WORDS, Room, relation_classes, room_from
 from ecl_sim.programs import ACTIONS
 from ecl_sim.splits import SEEN_SPLITS, SPLITS, UNSEEN_SPLITS  # noqa: F401 (public)
 from ecl_sim.tasks import TASK_TYPES
@@ -61,6 +61,7 @@ LANDMARK_RATE = 0.12  # chance the goal's receptacle is placed by a landmark ("b
 # People leave out what the task makes obvious to them; chance that
 UNSAID_STATE_RATE = 0.06  # a heat / cool / clean goal never says so ("put an egg on the table")
 UNSAID_SLICE_RATE = 0.1   # a sliced-object goal names the whole ("put the apple in the fridge")
+ROOM_WORD_KEEP = 0.35  # chance a drawn phrase naming the room ("kitchen sink") is kept
 LOOSE_RATE = 0.15  # an object goes by a looser name nothing else in the room has ("cup": a mug)
 
 # --------------------------------------------------------------------------------------
@@ -796,8 +797,17 @@ class _Realiser:
             if loose and self.rng.random() < LOOSE_RATE:
                 self._nouns[cls] = _pick(self.rng, loose)
             else:
-                self._nouns[cls] = self._distinct(_pick(self.rng, options), options)
+                phrase = self._plain(_pick(self.rng, options), options)
+                self._nouns[cls] = self._distinct(phrase, options)
         return self._nouns[cls]
+
+    def _plain(self, phrase: str, options: tuple[str, ...]) -> str:
+        """Mostly trade a phrase that names the room ("the kitchen counter", "the island")
+        for a plain one: people seldom say which room they are in (:data:`ROOM_WORD_KEEP`)."""
+        if not set(phrase.split()) & set(ROOM_WORDS) or self.rng.random() < ROOM_WORD_KEEP:
+            return phrase
+        plain = tuple(p for p in options if not set(p.split()) & set(ROOM_WORDS))
+        return _pick(self.rng, plain) if plain else phrase
 
     def _distinct(self, phrase: str, options: tuple[str, ...]) -> str:
         """Mostly trade a phrase two classes share ("lamp") for one naming only ``cls``."""

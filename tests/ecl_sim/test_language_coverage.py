@@ -122,7 +122,7 @@ def test_referring_details_count_as_produced_words(tmp_path):
               ["Put the yellow apple in the fridge."])]))
     bare = measure(path, samples_per_task=40, seed=1, details=False)
     assert bare["missing_words"] == [["yellow", 1]] and bare["referring_details"] is False
-    rich = measure(path, samples_per_task=40, seed=1)
+    rich = measure(path, samples_per_task=400, seed=1)  # "yellow" is 1 of 25 attributes
     assert rich["missing_words"] == [] and rich["token_coverage"] == 1.0
 
 

@@ -275,3 +275,22 @@ def test_scene_classes_add_the_task_classes():
                      ["Apple", "AppleSliced", "Fridge"])
     assert room.has("Fridge") and room.has("CounterTop") and not room.has("StoveBurner")
     assert room.classes == frozenset({"CounterTop", "Apple", "Fridge"})
+
+
+def test_phrases_naming_the_room_are_the_exception(monkeypatch):
+    """People seldom say which room they are in: "the counter" far more than "the
+    kitchen counter" or "the island"."""
+    task = {"task_type": "pick_and_place_simple", "object_target": "Apple",
+            "parent_target": "CounterTop", "mrecep_target": None, "toggle_target": None,
+            "object_sliced": False}
+    plan = build_program(task)
+
+    def share(seed):
+        rng = np.random.default_rng(seed)
+        goals = [L.describe(task, plan, rng)["task_desc"].lower() for _ in range(600)]
+        return sum(bool(re.search(r"\b(kitchen|island)\b", g)) for g in goals) / len(goals)
+
+    usual = share(8)
+    assert 0.05 < usual < 0.3
+    monkeypatch.setattr(L, "ROOM_WORD_KEEP", 1.0)
+    assert share(8) > 1.5 * usual
