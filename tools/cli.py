@@ -259,6 +259,8 @@ def build_parser() -> argparse.ArgumentParser:
                 func=cmd_generate)
     add_command(sub, "replay", "replay trajectories and check frames match",
                 add_replay_arguments, func=cmd_replay)
+    from tools import dataset_cmd
+    dataset_cmd.add_arguments(sub)
     add_command(bench, "generate", "trajectories per minute (1, 2 workers), bytes/frame",
                 add_bench_generate_arguments, func=cmd_bench_generate)
 
