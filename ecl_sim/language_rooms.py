@@ -124,7 +124,13 @@ def room_from(scene, task_classes: Iterable[str]) -> Room:
     task_classes = [c for c in task_classes if c is not None]
     if scene is None:
         return Room(room_type=infer_room_type(task_classes))
-    summary = scene if isinstance(scene, dict) else scene_summary(scene)
+    if isinstance(scene, dict):
+        summary = scene
+    elif all(hasattr(scene, a) for a in ("room_type", "fixtures", "objects", "footprint")):
+        summary = scene_summary(scene)
+    else:
+        raise ValueError(f"scene: expected a SceneSpec or a scene_summary dict, "
+                         f"got {type(scene).__name__}")
     room_type, classes, island = _check_summary(summary)
     for cls in task_classes:
         if room_type not in CATALOG[cls].room_types:

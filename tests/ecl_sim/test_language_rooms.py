@@ -270,6 +270,17 @@ def test_bad_scene_raises_value_error_naming_the_field(scene, field):
         L.describe(task, build_program(task), np.random.default_rng(0), scene=scene)
 
 
+def test_a_spec_and_its_summary_give_the_same_text_and_other_types_are_refused():
+    spec = load_scene("kitchen_0000_p0")
+    task = feasible_tasks(spec)[0]
+    plan = build_program(task)
+    outs = [L.describe(task, plan, np.random.default_rng(9), scene=s)
+            for s in (spec, scene_summary(spec))]
+    assert outs[0] == outs[1]
+    with pytest.raises(ValueError, match=r"^scene: expected a SceneSpec"):
+        L.describe(task, plan, np.random.default_rng(9), scene="kitchen")
+
+
 def test_scene_classes_add_the_task_classes():
     room = room_from({"room_type": "kitchen", "classes": ["CounterTop"]},
                      ["Apple", "AppleSliced", "Fridge"])
