@@ -42,7 +42,6 @@ class ECLAgent:
         self.floor_ratio = floor_ratio  # the map's obstacle rule (see MapConfig)
         self.name = name
         self.seed = seed
-        self._episode = 0
 
     # --- protocol ----------------------------------------------------------------------
     def reset(self, start: EpisodeStart) -> None:
@@ -66,8 +65,9 @@ class ECLAgent:
         self.event("parsed", task_type=parsed.get("task_type"),
                    confidence=round(float(parsed.get("confidence", 0.0)), 4),
                    program=parsed.get("program_text"))
-        self._episode += 1
-        self._gen = Executor(self, self.program, seed=self.seed + self._episode).run()
+        # the episode's seed alone (never a per-process counter): the same episode gives
+        # the same actions whatever worker runs it, in whatever order
+        self._gen = Executor(self, self.program, seed=[self.seed, start.seed]).run()
 
     def act(self, observation: dict) -> dict:
         self.last_success = bool(observation["last_action_success"])

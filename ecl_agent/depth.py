@@ -566,7 +566,7 @@ def depth_metrics(pred, gt, sigma=None, valid=None, max_pixels: int = 200_000, s
     return out
 
 
-def evaluate_depth(model: DepthModel, data_root, split: str = "test_unseen",
+def evaluate_depth(model: DepthModel, data_root, split: str = "valid_unseen",
                    max_frames: int = 300, batch_size: int = 16) -> dict:
     """:func:`depth_metrics` over up to ``max_frames`` frames of a split (evenly spaced,
     at the dataset's resolution) plus ``sigma_error_spearman_per_frame`` (mean of the

@@ -338,7 +338,7 @@ def front_band(bbox, grid, side, half_width: float = HEAD_ON) -> np.ndarray:
 class Executor:
     """Runs one program; ``run()`` yields action dicts until ``Stop``."""
 
-    def __init__(self, world: World, program: list[dict], seed: int = 0):
+    def __init__(self, world: World, program: list[dict], seed: int | list[int] = 0):
         self.world = world
         self.program = program
         self.rng = np.random.default_rng(seed)

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-AGENTS: tuple[str, ...] = ("ecl", "ecl-depth", "ecl-oracle", "expert")
+AGENTS: tuple[str, ...] = ("ecl", "ecl-depth", "ecl-oracle", "expert", "noop", "random")
+NO_MODELS: tuple[str, ...] = ("expert", "noop", "random")  # agents that load nothing
 DEPTH_DIR = {"ecl": "depth", "ecl-depth": "depth_supervised"}
 
 
@@ -54,7 +55,7 @@ def require_models(name: str, models: str | Path | None) -> None:
     loads (checked without loading anything, so a sweep fails before it starts)."""
     if name not in AGENTS:
         raise ValueError(f"unknown agent {name!r}; expected one of {', '.join(AGENTS)}")
-    if name == "expert":
+    if name in NO_MODELS:
         return
     if models is None:
         raise ValueError(f"agent {name!r} needs --models DIR (trained modules)")
@@ -64,12 +65,27 @@ def require_models(name: str, models: str | Path | None) -> None:
             _need(Path(models), sub)
 
 
+def model_dirs(name: str, models: str | Path | None) -> dict[str, Path]:
+    """The model directories agent ``name`` loads, by module (for its provenance)."""
+    require_models(name, models)
+    if name in NO_MODELS:
+        return {}
+    subs = ["parser"] + ([] if name == "ecl-oracle" else [DEPTH_DIR[name], "proposals",
+                                                         "concepts"])
+    if (Path(models) / "prior").is_dir():
+        subs.append("prior")
+    return {sub: Path(models) / sub for sub in subs}
+
+
 def make_agent(name: str, models: str | Path | None = None, fusion: str = "bayes"):
     """A fresh agent ``name`` (one of :data:`AGENTS`)."""
     require_models(name, models)
     if name == "expert":
         from ecl_sim.expert_agent import ExpertAgent
         return ExpertAgent()
+    if name in ("noop", "random"):
+        from ecl_sim.floor_agents import NoopAgent, RandomAgent
+        return NoopAgent() if name == "noop" else RandomAgent()
     from ecl_agent.agent import ECLAgent
     from ecl_agent.parser import ParserModel
     models = Path(models)

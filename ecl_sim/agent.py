@@ -51,6 +51,8 @@ class EpisodeStart:
     fov_deg: float = FOV_DEG
     camera_height: float = CAMERA_HEIGHT  # metres above the floor
     horizon: float = 30.0  # the camera's starting tilt, degrees, positive = down
+    seed: int = 0  # the episode's own seed: an agent's randomness must come from it alone,
+    #                so an episode's actions never depend on which worker ran it or when
     privileged: dict | None = field(default=None, repr=False)  # "privileged" agents only
 
 

@@ -22,6 +22,8 @@ from collections import Counter
 
 ERROR_MODES: tuple[str, ...] = ("grounding", "interaction", "collision", "blocking", "others")
 BLOCKING_ERRORS = ("too far", "not visible", "receptacle closed", "receptacle full")
+# Episodes that did not run to their end; each is a failure counted under its status.
+FAILED_RUNS: tuple[str, ...] = ("crashed", "unavailable")
 
 
 def failure_kind(step: dict) -> str | None:

@@ -29,11 +29,15 @@ import numpy as np
 
 from ecl_sim import error_modes, metrics, pool
 from ecl_sim.actions import INTERACTION, ActionError, action_name
+from ecl_sim.error_modes import FAILED_RUNS
 from ecl_sim.agent import EpisodeStart, agent_view, check_agent
 from ecl_sim.files import write_text_atomic
 
 MAX_TASK_ATTEMPTS = 10
 EVAL_SIZE = 160
+# The episode definition's version: it changes whenever (split, index) would give another
+# episode. 2: no goal condition may be met at the start (1 rejected only solved tasks).
+BENCHMARK_VERSION = 2
 
 
 class EpisodeUnavailable(RuntimeError):
@@ -77,7 +81,10 @@ def make_episode(env, split: str, index: int) -> Episode:
         task = sample_task(spec, np.random.default_rng(seed))
         if task is None:
             break
-        env.reset(seed=seed, options={"spec": spec, "task": task})
+        _, info = env.reset(seed=seed, options={"spec": spec, "task": task})
+        if info["privileged"]["goal_conditions"][0] > 0:  # the settled world already counts
+            reasons.append("a goal condition met at the start")
+            continue
         try:
             result = run_expert(env, task)
         except ExpertFailure as e:
@@ -138,7 +145,7 @@ def run_episode(env, agent, episode: Episode, recorder=None,
     priv = {"simulator": env.sim, "task": dict(episode.task)} if access == "privileged" else None
     agent.reset(EpisodeStart(episode.instruction, list(episode.step_instructions),
                              width=shape[1], height=shape[0], horizon=spec.agent_start.horizon,
-                             privileged=priv))
+                             seed=episode.seed, privileged=priv))
     if recorder is not None:
         recorder.log_step(0, obs, info, agent_layers=_layers(agent, spec.agent_start))
     log: list[dict] = []
@@ -253,6 +260,10 @@ class EvalWorker:
             episode = make_episode(self.env, job.split, job.index)
         except EpisodeUnavailable as e:
             return {"status": "unavailable", "error": str(e)}
+        except Exception as e:
+            import traceback
+            return {"status": "crashed", "error": pool.error_text(e),
+                    "traceback": traceback.format_exc()}
         recorder = None
         try:
             if job.record:
@@ -263,11 +274,29 @@ class EvalWorker:
         except Exception as e:
             import traceback
             return {"status": "crashed", "error": pool.error_text(e),
-                    "traceback": traceback.format_exc()}
+                    "traceback": traceback.format_exc(), "episode": episode_fields(episode)}
         finally:
             if recorder is not None:
                 recorder.close()
         return {"status": "done", "record": record}
+
+
+def episode_fields(episode: Episode) -> dict:
+    """What a failure record keeps of an episode that did not run to its end."""
+    return {"scene_id": episode.scene_id, "seed": episode.seed, "task": dict(episode.task),
+            "task_type": episode.task["task_type"], "instruction": episode.instruction,
+            "goal_total": episode.goal_total, "expert_steps": episode.expert_steps}
+
+
+def failure_record(job: EvalJob, result: dict) -> dict:
+    """The record of an episode that crashed or was unavailable: a failure that stays in
+    n (SR counts it; GC and the path-weighted metrics count it where its goal conditions
+    and L* are known, i.e. when it crashed after the episode was sampled)."""
+    known = result.get("episode") or {}
+    return {"split": job.split, "episode": job.index, "status": result["status"],
+            "error": result.get("error", "?"), "success": False, "strict_success": False,
+            "goal_met": 0, "agent_steps": 0, "actions": [], "agent_events": [],
+            "error_mode": result["status"], **known}
 
 
 def episode_path(agent_dir: Path, split: str, index: int) -> Path:
@@ -291,45 +320,93 @@ def load_records(agent_dir: Path, split: str) -> list[dict]:
 
 
 def summarize_records(records: list[dict]) -> dict:
-    """SR / GC / PLWSR / PLWGC (fractions), per task type and error modes."""
-    if not records:
-        return {"episodes": 0, "SR": None, "GC": None, "PLWSR": None, "PLWGC": None,
-                "strict_SR": None, "by_task_type": {}, "error_modes": error_modes.count_modes([])}
-    out = metrics.summarize(records)
-    out["by_task_type"] = metrics.by_task_type(records)
-    out["error_modes"] = error_modes.count_modes(records)
+    """SR / GC / PLWSR / PLWGC (fractions), per task type and error modes.
+
+    Crashed and unavailable episodes (:data:`FAILED_RUNS`) are failures: every one is in
+    ``episodes`` and in SR's denominator, and is listed under ``failed_runs``; one whose
+    task is known (it crashed after sampling) also adds its goal conditions to GC's and
+    its L* to the path-weighted metrics' denominators."""
+    failed = [r for r in records if r.get("status") in FAILED_RUNS]
+    failed_runs = [{"episode": r["episode"], "status": r["status"], "error": r.get("error")}
+                   for r in failed]
+    scored = [r for r in records if r.get("status") not in FAILED_RUNS or "task_type" in r]
+    if not scored:
+        return {"episodes": len(records), "SR": 0.0 if records else None, "GC": None,
+                "PLWSR": None, "PLWGC": None, "strict_SR": 0.0 if records else None,
+                "by_task_type": {}, "error_modes": error_modes.count_modes([]),
+                "failed_runs": failed_runs}
+    out = metrics.summarize(scored)
+    unscored = len(records) - len(scored)  # failures of unknown task: SR's n only
+    for key in ("SR", "strict_SR"):
+        out[key] = out[key] * len(scored) / len(records)
+    out["episodes"] = len(records)
+    out["by_task_type"] = metrics.by_task_type(scored)
+    out["error_modes"] = error_modes.count_modes([r for r in records
+                                                  if r.get("status") not in FAILED_RUNS])
+    for r in failed:
+        out["error_modes"][r["status"]] = out["error_modes"].get(r["status"], 0) + 1
+    out["failed_runs"] = failed_runs
+    out["unscored_failures"] = unscored
     steps = sum(r["agent_steps"] for r in records)
     out["seconds_per_step"] = round(sum(r.get("seconds", 0.0) for r in records) / max(steps, 1), 4)
     return out
 
 
+def check_provenance(agent_dir: Path, split: str, prov: dict | None) -> None:
+    """Refuse to add episodes of provenance ``prov`` to ``agent_dir/split`` when the
+    records already there were made with other code, models, data, scenes or settings
+    (:class:`ecl_sim.provenance.ProvenanceError`, naming every difference)."""
+    from ecl_sim.provenance import ProvenanceError, differences
+    if prov is None:
+        return
+    for record in load_records(agent_dir, split):
+        before = record.get("provenance")
+        if before is None:
+            raise ProvenanceError(
+                f"{Path(agent_dir) / split}: holds episode records without provenance "
+                f"(made before it was recorded, e.g. episode {record.get('episode')}); "
+                "evaluate into a new --out directory")
+        diff = differences(before, prov)
+        if diff:
+            raise ProvenanceError(
+                f"{Path(agent_dir) / split}: its records were made with another provenance "
+                f"than this run; evaluate into a new --out directory. Differences "
+                f"(records there != this run): {'; '.join(diff)}")
+        return  # every record of a directory was checked against the first one's
+
+
 def evaluate(agent_factory: Callable, split: str, episodes: int, agent_dir: str | Path,
              workers: int = 1, executor: str = "local", record: bool = False,
-             progress: bool = True, width: int = EVAL_SIZE, height: int = EVAL_SIZE) -> dict:
-    """Evaluate on episodes 0..N-1 of ``split``; resumes; returns the summary."""
+             progress: bool = True, width: int = EVAL_SIZE, height: int = EVAL_SIZE,
+             provenance: dict | None = None) -> dict:
+    """Evaluate on episodes 0..N-1 of ``split``; resumes (crashed episodes run again);
+    every record carries ``provenance`` (the run's, restricted to ``split``'s scenes),
+    and records of another provenance are never mixed in (:func:`check_provenance`).
+    Returns the summary."""
+    from ecl_sim.provenance import restrict
     agent_dir = Path(agent_dir)
-    todo = [i for i in range(episodes) if not episode_path(agent_dir, split, i).exists()]
+    prov = restrict(provenance, [split]) if provenance is not None else None
+    check_provenance(agent_dir, split, prov)
+    todo = [i for i in range(episodes) if _needs_run(episode_path(agent_dir, split, i))]
     jobs = [EvalJob(split, i, str(agent_dir), record) for i in todo]
-    crashes: list[dict] = []
-    unavailable: list[str] = []
     bar = None
     if progress and jobs:
         from tqdm import tqdm
         bar = tqdm(total=len(jobs), unit="ep", desc=f"evaluate {split}", dynamic_ncols=True)
-    done = {"success": 0, "n": 0}
+    done = {"success": 0, "n": 0, "failed": 0}
 
     def on_result(job: EvalJob, result: dict) -> None:
-        if result["status"] == "done":
-            write_record(episode_path(agent_dir, split, job.index), result["record"])
-            done["n"] += 1
-            done["success"] += int(result["record"]["success"])
-        elif result["status"] == "unavailable":
-            unavailable.append(result["error"])
-        else:
-            crashes.append({"episode": job.index, "error": result.get("error", "?")})
+        rec = result["record"] if result["status"] == "done" else failure_record(job, result)
+        if prov is not None:
+            rec["provenance"] = prov
+        write_record(episode_path(agent_dir, split, job.index), rec)
+        done["n"] += 1
+        done["success"] += int(rec["success"])
+        done["failed"] += int(result["status"] != "done")
         if bar is not None:
             bar.update(1)
-            bar.set_postfix(SR=f"{done['success'] / max(done['n'], 1):.2f}", crashed=len(crashes))
+            bar.set_postfix(SR=f"{done['success'] / max(done['n'], 1):.2f}",
+                            crashed=done["failed"])
 
     worker = EvalWorker(agent_factory, width, height)
     try:
@@ -342,7 +419,21 @@ def evaluate(agent_factory: Callable, split: str, episodes: int, agent_dir: str 
             bar.close()
     records = [r for r in load_records(agent_dir, split) if r["episode"] < episodes]
     summary = summarize_records(records)
-    summary.update(split=split, crashed=len(crashes), crashes=crashes,
-                   unavailable=len(unavailable), complete=len(records) == episodes)
+    summary.update(split=split, crashed=sum(r.get("status") == "crashed" for r in records),
+                   unavailable=sum(r.get("status") == "unavailable" for r in records),
+                   complete=len(records) == episodes)
+    if prov is not None:
+        summary["provenance"] = prov
     write_record(agent_dir / f"summary_{split}.json", summary)
     return summary
+
+
+def _needs_run(path: Path) -> bool:
+    """An episode runs unless its record exists; a crashed one runs again (a worker
+    killed from outside, say), an unavailable one does not (that is the benchmark's)."""
+    if not path.exists():
+        return True
+    try:
+        return json.loads(path.read_text()).get("status") == "crashed"
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path}: not a valid episode record ({e})") from None

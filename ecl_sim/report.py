@@ -3,6 +3,12 @@
 ``results`` is plain data, ``{agent: {split: summary}}`` with the summaries of
 :func:`ecl_sim.evaluation.summarize_records`. Seen splits (valid_seen, test_seen) and
 unseen splits (valid_unseen, test_unseen) sit side by side as the paper's columns.
+
+On disk (``results.json``, written by :func:`merge_results`) they sit under ``agents``,
+beside the ``provenance`` every entry shares (the code and the benchmark version; each
+summary carries its own full provenance, models and data included)::
+
+    {"format": 2, "provenance": {"code": ..., "benchmark": 2}, "agents": {agent: {split: ...}}}
 """
 
 from __future__ import annotations
@@ -10,7 +16,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from ecl_sim.error_modes import ERROR_MODES
+from ecl_sim.error_modes import ERROR_MODES, FAILED_RUNS
 from ecl_sim.files import write_text_atomic
 from ecl_sim.tasks import TASK_TYPES
 
@@ -22,19 +28,41 @@ def _pct(v) -> str:
     return "–" if v is None else f"{100 * v:.2f}"
 
 
-def merge_results(path: Path, agent: str, split: str, summary: dict) -> dict:
-    """Add one summary to the results file at ``path`` (atomic rewrite); return it all."""
+RESULTS_FORMAT = 2
+SHARED = ("code", "benchmark")  # what every entry of one results file has in common
+
+
+def read_results(path: Path) -> dict:
+    """The whole results file (``{"format", "provenance", "agents"}``); a clear error for
+    a malformed one or one written before provenance was recorded."""
     path = Path(path)
-    results = {}
-    if path.exists():
-        try:
-            results = json.loads(path.read_text())
-        except json.JSONDecodeError as e:
-            raise ValueError(f"{path}: not valid JSON ({e}); move it away to start afresh") from None
-    slim = {k: v for k, v in summary.items() if k not in ("crashes",)}
-    results.setdefault(agent, {})[split] = slim
-    write_text_atomic(path, json.dumps(results, indent=1, sort_keys=True) + "\n")
-    return results
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise ValueError(f"{path}: not valid JSON ({e}); move it away to start afresh") from None
+    if not isinstance(data, dict) or data.get("format") != RESULTS_FORMAT:
+        raise ValueError(f"{path}: not a results file of format {RESULTS_FORMAT} (written "
+                         "before results carried provenance?); move it away to start afresh")
+    return data
+
+
+def merge_results(path: Path, agent: str, split: str, summary: dict) -> dict:
+    """Add one summary to the results file at ``path`` (atomic rewrite); return the
+    ``{agent: {split: summary}}`` table. Refuses (``ProvenanceError``) a summary whose
+    code or benchmark version differs from the file's: one results file, one run."""
+    from ecl_sim.provenance import ProvenanceError, differences
+    path = Path(path)
+    prov = summary.get("provenance") or {}
+    shared = {k: prov.get(k) for k in SHARED}
+    data = read_results(path) if path.exists() else \
+        {"format": RESULTS_FORMAT, "provenance": shared, "agents": {}}
+    diff = differences(data["provenance"], shared)
+    if diff:
+        raise ProvenanceError(f"{path}: holds results of another run; write to a new --out "
+                              f"directory. Differences (file != this run): {'; '.join(diff)}")
+    data["agents"].setdefault(agent, {})[split] = summary
+    write_text_atomic(path, json.dumps(data, indent=1, sort_keys=True) + "\n")
+    return data["agents"]
 
 
 def table1(results: dict) -> str:
@@ -77,7 +105,7 @@ def error_table(results: dict, split: str) -> str:
     if not agents:
         return ""
     lines = [" | ".join([f"{split} errors"] + agents), "|".join(["---"] * (len(agents) + 1))]
-    for mode in ERROR_MODES:
+    for mode in ERROR_MODES + FAILED_RUNS:
         row = []
         for a in agents:
             counts = results[a][split].get("error_modes", {})
@@ -94,7 +122,19 @@ def markdown(results: dict) -> str:
     for s in splits:
         parts += [f"## {s}: per task type", "", task_type_table(results, s),
                   f"## {s}: error modes", "", error_table(results, s)]
+        failed = failed_runs_list(results, s)
+        if failed:
+            parts += [f"## {s}: crashed or unavailable episodes (failures, kept in n)", "", failed]
     return "\n".join(parts)
+
+
+def failed_runs_list(results: dict, split: str) -> str:
+    """Markdown bullets: every crashed or unavailable episode of ``split``, per agent."""
+    lines = []
+    for agent, by_split in results.items():
+        for r in by_split.get(split, {}).get("failed_runs", []):
+            lines.append(f"- {agent}, episode {r['episode']}: {r['status']} ({r.get('error')})")
+    return "\n".join(lines) + ("\n" if lines else "")
 
 
 def plot(results: dict, out_dir: Path) -> list[Path]:

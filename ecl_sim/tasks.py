@@ -567,7 +567,7 @@ def _scene_allows(task: dict, facts: dict) -> bool:
     change = STATE_CHANGES.get(task["task_type"])
     if change and not {change[2], *change[3]} <= fixtures:
         return False
-    if success(task, facts["state"]):
+    if goal_conditions(task, facts["state"])[0] > 0:  # nothing done may already count
         return False
     return _physically_fits(task, facts)
 
@@ -611,7 +611,9 @@ def feasible_tasks(spec: SceneSpec, task_type: str | None = None) -> list[dict]:
       because slicing makes several slices;
     * unsliced simple / two_obj: at least 1 / 2 target instances that do not already
       sit in a parent_target instance; sliced: at least 1;
-    * the goal is not already met in :func:`initial_state` (``success`` is false);
+    * no goal condition is already met in :func:`initial_state` (an agent that does
+      nothing scores GC = 0; benchmark version 2 -- version 1 rejected only tasks whose
+      every condition was met, so a target already in its receptacle earned points);
     * every put has room (:mod:`ecl_sim.fit`): some instance of the object (or of its
       slice) fits in free space of some parent instance and of the appliance for
       clean / heat / cool; for movable_recep it fits in the mrecep and some mrecep in

@@ -14,12 +14,15 @@ from pathlib import Path
 
 from ecl_sim.splits import SPLITS
 
+DEFAULT_SPLITS = ("valid_seen", "valid_unseen")  # choose on valid; test only when named
+
 
 def add_arguments(p) -> None:
     from ecl_agent.registry import AGENTS
     p.add_argument("--agent", required=True, choices=list(AGENTS))
-    p.add_argument("--split", required=True, action="append", choices=list(SPLITS),
-                   help="split to evaluate (repeatable)")
+    p.add_argument("--split", action="append", choices=list(SPLITS),
+                   help="split to evaluate (repeatable; default: valid_seen and "
+                        "valid_unseen -- test splits only when named)")
     p.add_argument("--episodes", type=int, default=20, help="episodes 0..N-1 per split")
     p.add_argument("--workers", type=int, default=2, help="worker processes (0: in-process)")
     p.add_argument("--out", required=True, help="results directory")
@@ -35,25 +38,30 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> dict:
-    from ecl_agent.registry import make_agent, require_models
+    from ecl_agent.registry import make_agent, model_dirs, require_models
     from ecl_sim import report
     from ecl_sim.evaluation import evaluate
+    from ecl_sim.provenance import provenance
 
     out = Path(args.out)
     name = args.name or (args.agent if args.fusion == "bayes" else f"{args.agent}-{args.fusion}")
     factory = functools.partial(make_agent, args.agent, args.models, args.fusion)
     require_models(args.agent, args.models)  # fail now, naming what is missing
+    splits = args.split or list(DEFAULT_SPLITS)
+    prov = provenance(splits, model_dirs(args.agent, args.models),
+                      run={"agent": args.agent, "fusion": args.fusion, "size": args.size})
     results = {}
     printed = []
-    for split in args.split:
+    for split in splits:
         s = evaluate(factory, split, args.episodes, out / name, workers=args.workers,
                      executor=args.executor, record=args.record,
                      progress=not (args.no_progress or args.json),
-                     width=args.size, height=args.size)
+                     width=args.size, height=args.size, provenance=prov)
         results = report.merge_results(out / "results.json", name, split, s)
         printed.append({"agent": name, "split": split, "episodes": s["episodes"],
                         **{k: s[k] for k in ("SR", "GC", "PLWSR", "PLWGC", "strict_SR",
-                                             "by_task_type", "error_modes", "crashed")}})
+                                             "by_task_type", "error_modes", "crashed",
+                                             "unavailable", "failed_runs")}})
     (out / "results.md").write_text(report.markdown(results))
     report.plot(results, out / "plots")
     if args.json:

@@ -15,7 +15,8 @@ Subcommands (``python -m tools.parse_cmd <cmd> ...``; the ``ecl`` CLI wires the 
   line is an error naming ``IN:<line number>`` and nothing is written.
 * ``bench --model RUN_DIR``: milliseconds per instruction, one at a time and batched,
   with their ratio, measured in the same run.
-* ``eval --model RUN_DIR``: exact match on generated held-out test_unseen phrasings and
+* ``eval --model RUN_DIR [--split valid_unseen|test_unseen]``: exact match on generated
+  held-out phrasings (valid_unseen unless test_unseen is named) and
   on the human ALFRED set (crowd instructions, refined, paraphrases), with skip counts.
 """
 
@@ -148,10 +149,14 @@ def add_bench_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true")
 
 
-def held_out_examples(model_dir: str | Path, n: int) -> list[dict]:
-    """``n`` generated test_unseen examples, cached in ``<model_dir>/cache``."""
+HELD_OUT_SPLITS = ("valid_unseen", "test_unseen")  # generated with the unseen phrasings
+
+
+def held_out_examples(model_dir: str | Path, n: int, split: str = "valid_unseen") -> list[dict]:
+    """``n`` generated examples of ``split``'s scenes and phrasings, cached in
+    ``<model_dir>/cache``."""
     from ecl_agent.parser_data import cached_examples
-    return cached_examples(Path(model_dir) / "cache", "test_unseen", n)
+    return cached_examples(Path(model_dir) / "cache", split, n)
 
 
 def run_bench(args) -> dict:
@@ -188,7 +193,10 @@ def run_bench(args) -> dict:
 def add_eval_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--model", required=True)
     p.add_argument("--heldout", type=int, default=2000,
-                   help="generated test_unseen instructions")
+                   help="generated held-out instructions")
+    p.add_argument("--split", choices=HELD_OUT_SPLITS, default="valid_unseen",
+                   help="scenes and phrasings of the generated held-out set (choose on "
+                        "valid_unseen; test_unseen only when named)")
     p.add_argument("--human", default=None, help="human set JSON (default: the shared one)")
     p.add_argument("--report", default=None, help="write the full report (failures) here")
     p.add_argument("--json", action="store_true")
@@ -204,9 +212,10 @@ def run_eval(args) -> dict:
     from ecl_sim.language_coverage import human_set_path
     _threads()
     model = ParserModel.load(args.model)
-    heldout = held_out_examples(args.model, args.heldout)
+    heldout = held_out_examples(args.model, args.heldout, args.split)
     from ecl_sim.language import UNSEEN_ONLY_TERMS
-    report = {"heldout_test_unseen": evaluate(model, heldout, terms=UNSEEN_ONLY_TERMS)}
+    held_key = f"heldout_{args.split}"
+    report = {held_key: evaluate(model, heldout, terms=UNSEEN_ONLY_TERMS)}
     human_path = Path(args.human) if args.human else human_set_path()
     if human_path.is_file():
         examples, skipped = load_human_set(human_path)
@@ -229,7 +238,7 @@ def run_eval(args) -> dict:
             if isinstance(v, dict) and "exact_match" in v:
                 print(f"{k:24s} n={v['n']:5d}  exact match {v['exact_match']:.4f}  "
                       f"(up to lamp/knife/towel ambiguity {v['exact_match_lenient']:.4f})")
-        held = brief["heldout_test_unseen"]
+        held = brief[held_key]
         if held.get("exact_match_without_terms") is not None:
             print(f"heldout without unseen-only terms n={held['n_without_terms']:5d}  "
                   f"exact match {held['exact_match_without_terms']:.4f}")

@@ -9,6 +9,7 @@ depth_supervised, proposals, concepts, prior.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import time
 from pathlib import Path
@@ -69,7 +70,7 @@ def add_all_arguments(p) -> None:
 def add_arguments(train) -> None:
     sub = train.add_subparsers(dest="module", required=True)
     for name, (help_, add, run) in _modules().items():
-        add_command(sub, name, help_, add, train=run)
+        add_command(sub, name, help_, add, train=with_provenance(run, reads_data=name != "parser"))
     add_command(sub, "all", "every module into OUT/<module> (small defaults)",
                 add_all_arguments, train=run_all)
 
@@ -147,7 +148,33 @@ def _run_module(module: str, argv: list[str]) -> dict:
     _, add, run = _modules()[module]
     p = argparse.ArgumentParser(prog=f"ecl train {module}")
     add(p)
-    return run(p.parse_args(argv))
+    return with_provenance(run, reads_data=module != "parser")(p.parse_args(argv))
+
+
+def module_dir(args) -> Path:
+    """Where a module's training writes (the prior goes into MODELS/prior)."""
+    return Path(args.models) / "prior" if getattr(args, "models", None) and \
+        not getattr(args, "out", None) else Path(args.out)
+
+
+def with_provenance(run, reads_data: bool = True):
+    """``run`` keyed on its demonstrations: it refuses to resume a module directory that
+    was started on another dataset (the train split's manifest hash), and afterwards
+    writes ``provenance.json`` there (code, data, settings) for results to cite. The
+    parser (``reads_data=False``) trains on generated instructions only."""
+    from ecl_sim.provenance import check_training_data, data_identity, write_training_record
+
+    @functools.wraps(run)
+    def trained(args) -> dict:
+        data = data_identity(args.data) if reads_data and getattr(args, "data", None) else None
+        out = module_dir(args)
+        check_training_data(out, data)
+        result = run(args)
+        settings = {k: v for k, v in vars(args).items() if not callable(v)}
+        write_training_record(out, data, settings)
+        return result
+
+    return trained
 
 
 def _run_in_process(plan, quiet: bool) -> dict:

@@ -6,7 +6,7 @@ Example::
     python -m tools.train_depth --data runs/data/d160 --out runs/models/depth_supervised --supervised
 
 Rerunning with the same ``--out`` resumes from its checkpoint. Prints the final losses
-and (unless ``--no-eval``) the test_unseen depth metrics and the 1-thread inference time
+and (unless ``--no-eval``) the valid_unseen depth metrics and the 1-thread inference time
 at 300x300, as JSON (also written to ``<out>/eval.json``).
 """
 
@@ -30,7 +30,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "1 = immediate neighbours, the recipe before close-range targets)")
     p.add_argument("--split", default="train", help="split to train on")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
-    p.add_argument("--eval-split", default="test_unseen", help="split to evaluate on afterwards")
+    p.add_argument("--eval-split", default="valid_unseen",
+                   help="split to evaluate on afterwards (test splits only when named)")
     p.add_argument("--eval-frames", type=int, default=300, help="frames to evaluate on")
     p.add_argument("--no-eval", action="store_true", help="skip evaluation and timing")
     p.add_argument("--bench-repeats", type=int, default=50,

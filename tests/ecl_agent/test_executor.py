@@ -564,3 +564,22 @@ def test_failed_opens_while_looking_inside_are_capped_per_episode():
     assert opened == [0]                    # the cap is reached: no second open
     e.world.event = lambda *a, **k: pytest.fail("looked inside after the cap")
     assert _drain(e.look_inside("Mug")) is False
+
+
+@pytest.mark.slow
+def test_an_episode_acts_the_same_after_another_one():
+    """The executor's seed comes from the episode (EpisodeStart.seed), never from how
+    many episodes the agent ran before: episode 2 alone and episode 2 after episode 1
+    give the same actions."""
+    env = HouseholdEnv(width=96, height=96)
+    try:
+        def run(agent, parser, index):
+            ep = make_episode(env, "valid_seen", index)
+            parser.task = ep.task
+            return [(a["action"], a["success"]) for a in run_episode(env, agent, ep)["actions"]]
+        parsers = ProgramOf(), ProgramOf()
+        busy, fresh = (ECLAgent(p, OraclePerception(), access="oracle") for p in parsers)
+        run(busy, parsers[0], 1)
+        assert run(busy, parsers[0], 2) == run(fresh, parsers[1], 2)
+    finally:
+        env.close()

@@ -314,10 +314,13 @@ def test_feasible_tasks_are_valid_present_and_unmet(kitchen, kitchen_tasks):
     (task("look_at_obj_in_light", "Mug", toggle="DeskLamp"), True),
     (task("look_at_obj_in_light", "Mug", toggle="FloorLamp"), False),
     (task("pick_heat_then_place_in_recep", "Egg", "CounterTop"), True),
-    (task("pick_heat_then_place_in_recep", "Apple", "CounterTop"), True),  # on it: must heat
+    # already on it: its "placed" condition would count at the start (benchmark v2)
+    (task("pick_heat_then_place_in_recep", "Apple", "CounterTop"), False),
     (task("pick_cool_then_place_in_recep", "Knife", "CounterTop"), False),  # not validated
     (task("pick_clean_then_place_in_recep", "Knife", "DiningTable"), True),
-    (task("pick_and_place_with_movable_recep", "Apple", "CounterTop", mrecep="Plate"), True),
+    # the plate already sits on the counter: a condition met at the start (benchmark v2)
+    (task("pick_and_place_with_movable_recep", "Apple", "CounterTop", mrecep="Plate"), False),
+    (task("pick_and_place_with_movable_recep", "Apple", "DiningTable", mrecep="Plate"), True),
     (task("pick_and_place_with_movable_recep", "Apple", "CounterTop", mrecep="Bowl"), False),
 ])
 def test_feasible_membership(kitchen_tasks, t, included):

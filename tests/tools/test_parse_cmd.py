@@ -76,7 +76,7 @@ def test_parse_argument_errors(model_dir, tmp_path, capsys):
 
 
 def test_bench_and_eval_report_their_figures(model_dir, tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(parse_cmd, "held_out_examples", lambda model, n: EXAMPLES[:n])
+    monkeypatch.setattr(parse_cmd, "held_out_examples", lambda model, n, split="valid_unseen": EXAMPLES[:n])
     args = parse_cmd.build_parser().parse_args(
         ["bench", "--model", str(model_dir), "--n", "2", "--single", "2", "--batch-size", "2"])
     bench = parse_cmd.run_bench(args)
@@ -97,7 +97,7 @@ def test_bench_and_eval_report_their_figures(model_dir, tmp_path, monkeypatch, c
         ["eval", "--model", str(model_dir), "--heldout", "2", "--human", str(human),
          "--report", str(report_path)])
     report = parse_cmd.run_eval(args)
-    assert report["heldout_test_unseen"]["n"] == 2
+    assert report["heldout_valid_unseen"]["n"] == 2
     assert report["human_tasks"] == 1 and report["human_skipped_tasks"] == 0
     assert report["human_human"]["n"] == 1 and report["human_refined"]["n"] == 1
     assert json.loads(report_path.read_text())["human_human"]["n"] == 1
