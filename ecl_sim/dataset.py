@@ -490,17 +490,18 @@ def prepare_split(split_dir: str | Path) -> dict:
     listed = {e.get("path", tid) for tid, e in entries.items()}
     ignored = []
     for child in sorted(split_dir.iterdir()):
-        if not child.is_dir() or child.name.startswith(".") or child.name in listed:
+        if not child.is_dir() or child.name.startswith("."):
             continue
-        for trial in sorted(child.iterdir()) if _is_task_folder(child) else []:
+        if not _is_task_folder(child):  # not ours (or a version-1 folder): leave it alone
+            ignored.append(child.name)
+            continue
+        for trial in sorted(child.iterdir()):
             rel = f"{child.name}/{trial.name}"
-            if rel not in listed and trial.is_dir():
+            if rel not in listed:
                 shutil.rmtree(trial)
                 removed_orphans.append(rel)
-        if _is_task_folder(child) and not any(child.iterdir()):
+        if not any(child.iterdir()):
             child.rmdir()
-        elif not _is_task_folder(child):  # not ours: leave it alone
-            ignored.append(child.name)
     return {"removed_tmp": removed_tmp, "removed_orphans": removed_orphans,
             "manifest_repaired": repaired, "ignored": ignored, "entries": entries}
 

@@ -543,9 +543,11 @@ def _check_settings(split_dir: Path, settings: dict) -> None:
         if old is not None and old != settings:
             diff = {k: (old.get(k), settings.get(k)) for k in set(old) | set(settings)
                     if old.get(k) != settings.get(k)}
+            hint = (f"; {ds.CONVERT_HINT} first" if "format_version" in diff else
+                    "; use the same settings to resume, or another --out")
             raise ValueError(f"{split_dir} was generated with other settings "
-                             f"({', '.join(f'{k}: {a!r} -> {b!r}' for k, (a, b) in sorted(diff.items()))});"
-                             f" use the same settings to resume, or another --out")
+                             f"({', '.join(f'{k}: {a!r} -> {b!r}' for k, (a, b) in sorted(diff.items()))})"
+                             f"{hint}")
         if old is not None:
             return
     tmp = split_dir / f"{ds.TMP_PREFIX}generation-{os.getpid()}"

@@ -121,6 +121,18 @@ def test_settings_mismatch_refused(tmp_path):
                  progress=False)
 
 
+def test_a_version_1_split_is_not_extended_but_pointed_to_the_conversion(tmp_path):
+    split = tmp_path / "train"
+    old = split / "pick_and_place_simple-Apple-None-CounterTop-kitchen_0000_p0-s7"
+    (old / "frames").mkdir(parents=True)
+    (old / "traj_data.json").write_text("{}")
+    settings = dict(format_version=1, seed=0, max_attempts=10, **SyntheticProducer().settings())
+    (split / "generation.json").write_text(json.dumps(settings))
+    with pytest.raises(ValueError, match="format_version: 1 -> 2.*ecl dataset convert"):
+        generate("train", 1, tmp_path, workers=0, producer=SyntheticProducer(), progress=False)
+    assert (old / "traj_data.json").exists()  # nothing of the old dataset was touched
+
+
 def test_one_writer_per_split(tmp_path):
     with ds.SplitLock(tmp_path / "train"):
         with pytest.raises(RuntimeError, match="another generation is writing"):
