@@ -82,17 +82,20 @@ FEATURE_DIM = 1024
 
 
 class ProjectionMLP(nn.Module):
-    """Proposal feature [N, 1024] -> concept space [N, D]."""
+    """Proposal feature [N, 1024] -> concept space [N, D]; ``unit``: onto the unit sphere
+    (where the targets are), as the cross-entropy objectives train it (:data:`UNIT_OUTPUT`)."""
 
     def __init__(self, d_in: int = FEATURE_DIM, d_hidden: int = 1024, d_out: int = 384,
-                 dropout: float = 0.1):
+                 dropout: float = 0.1, unit: bool = False):
         super().__init__()
         self.net = nn.Sequential(nn.LayerNorm(d_in), nn.Linear(d_in, d_hidden),
                                  nn.LayerNorm(d_hidden), nn.GELU(), nn.Dropout(dropout),
                                  nn.Linear(d_hidden, d_out))
+        self.unit = bool(unit)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.net(x)
+        y = self.net(x)
+        return F.normalize(y, dim=-1) if self.unit else y
 
 
 class LearnedEncoding(nn.Module):
@@ -379,6 +382,14 @@ def cooccurrence_mse(pred: torch.Tensor, valid, targets: torch.Tensor, words, wo
 
 OBJECTIVES = ("mse", "ce", "mil")
 INIT_SCALE = 5.0             # initial logit scale of the "ce" objective (logit = -s d^2)
+# The objectives whose projection is kept on the unit sphere. With unit targets,
+# ``-s ||p - t_c||^2 = 2 s <p, t_c> + const`` over concepts, so a free projection sharpens
+# the softmax by growing ``|p|`` -- nothing in the cross-entropy resists it; Adam grew
+# |p| from 8 to 37 in 30 steps of the unit test's recipe, logit gaps reached ~350, every
+# batch was near 0 or a confident-mistake spike (CE 20-66) and the hard matching turned
+# float rounding (the thread count) into different runs. On the sphere the learned ``s``
+# is the only temperature (logits within [-4 s, 0]). The paper's MSE keeps a free output.
+UNIT_OUTPUT = frozenset({"ce", "mil"})
 
 
 def holdout_split(samples: list[dict], fraction: float, seed: int = 0) -> tuple[list, list]:
@@ -562,7 +573,8 @@ def train_concepts(data, out, *, proposals_dir, variant: str = "words",
     else:
         dim = 384
         encoding = LearnedEncoding(len(classes), dim, seed)
-    mlp = ProjectionMLP(cache["features"].shape[1], 1024, dim)
+    unit = objective in UNIT_OUTPUT
+    mlp = ProjectionMLP(cache["features"].shape[1], 1024, dim, unit=unit)
     log_scale = nn.Parameter(torch.tensor(float(np.log(INIT_SCALE))))
     params = list(mlp.parameters()) + (list(encoding.parameters()) if encoding else [])
     if objective != "mse":
@@ -578,11 +590,15 @@ def train_concepts(data, out, *, proposals_dir, variant: str = "words",
               "proposals_dir": str(proposals_dir), "samples": len(train_s), "dim": dim,
               "objective": objective, "prior": prior, "negatives": negatives,
               "curriculum": curriculum, "anchored": anchored, "holdout": holdout,
+              "unit_output": unit,
               "holdout_samples": len(held_s), "word_counts": word_counts,
               "mining": {"before": BEFORE, "after": AFTER, "held_stride": HELD_STRIDE}}
     start, history = 0, []
     prev = checkpoint.latest(out, CHECKPOINT)
     if prev is not None:
+        if bool(prev.get("config", {}).get("unit_output")) != unit:
+            raise ValueError(f"{out / CHECKPOINT}.pt: trained with unit_output="
+                             f"{not unit}, cannot resume it as objective={objective!r}")
         mlp.load_state_dict(prev["model"])
         if encoding is not None:
             encoding.load_state_dict(prev["encoding"])
@@ -777,9 +793,10 @@ class ConceptModel:
     def load(cls, run_dir, probability_mode: str | None = None) -> "ConceptModel":
         ck = checkpoint.load(Path(run_dir) / f"{CHECKPOINT}.pt")
         targets = ck["targets"]
-        mlp = ProjectionMLP(FEATURE_DIM, 1024, targets.shape[1])
-        mlp.load_state_dict(ck["model"])
         cfg = ck.get("config", {})
+        mlp = ProjectionMLP(FEATURE_DIM, 1024, targets.shape[1],
+                            unit=bool(cfg.get("unit_output")))
+        mlp.load_state_dict(ck["model"])
         scale = (cfg.get("calibration") or {}).get("sq", {}).get("scale")
         return cls(mlp, targets, list(ck["classes"]), cfg, cfg.get("temperature", TEMPERATURE),
                    scale=scale, probability_mode=probability_mode)

@@ -9,8 +9,6 @@ from ecl_agent.concept_words import PHRASES, phrase, vocabulary
 from ecl_agent.proposals import Proposals
 from ecl_sim.catalog import CATALOG, UnknownClassError
 
-torch.set_num_threads(1)
-
 
 def step(action, args, i):
     return {"high_idx": i, "discrete_action": {"action": action, "args": args}}
@@ -186,19 +184,53 @@ def test_mine_anchors_takes_the_subgoal_argument_of_the_mask():
     assert cc.mine_anchors(td) == {0: {"Apple": [3, 4]}, 2: {"Fridge": [5, 2]}}
 
 
-def test_ce_objective_with_prior_negatives_and_calibration(tmp_path):
+def with_geometry(cache, named_every=3):
+    """Write label-free mask geometry into synthetic proposal features (the way the
+    proposal network's lift carries it): the named proposal of each frame (its first)
+    large and central, the others small and off-centre, as a subgoal's object is."""
+    def geometry(area, cx, cy):
+        return [area, np.log(area) / 10, cx - 0.1, cy - 0.1, cx + 0.1, cy + 0.1, cx, cy, 0.8]
+    lift = cc._lift_matrix()[-9:].float()                     # orthonormal rows
+    f = cache["features"].float()
+    g = torch.tensor([geometry(0.2, 0.5, 0.5) if r % named_every == 0
+                      else geometry(0.01, 0.15, 0.8) for r in range(len(f))],
+                     dtype=torch.float32)
+    cache = dict(cache, features=(f + (g - f @ lift.T) @ lift).half())
+    assert torch.allclose(cc.proposal_geometry(cache["features"]), g, atol=5e-3)
+    return cache
+
+
+def ce_set():
     classes = vocabulary()[:6]
     protos, cache, samples = synthetic_set(classes, n_frames=120)
     for i, s in enumerate(samples):
         s["traj_dir"] = f"t{i // 4}"
-    summary = cc.train_concepts(None, tmp_path, proposals_dir=None, variant="learned",
-                                steps=80, batch_size=8, lr=2e-3, progress=False,
-                                samples=samples, cache=cache, objective="ce", prior=0.5,
-                                negatives=0.2, curriculum=0.2, holdout=0.2)
+    return classes, protos, with_geometry(cache), samples
+
+
+def train_ce(out, samples, cache, steps=80):
+    return cc.train_concepts(None, out, proposals_dir=None, variant="learned", steps=steps,
+                             batch_size=8, lr=2e-3, progress=False, samples=samples,
+                             cache=cache, objective="ce", prior=0.5, negatives=0.2,
+                             curriculum=0.2, holdout=0.2)
+
+
+def test_ce_objective_with_prior_negatives_and_calibration(tmp_path):
+    classes, protos, cache, samples = ce_set()
+    summary = train_ce(tmp_path, samples, cache)
     assert summary["holdout_samples"] > 0 and summary["calibration"]["sq"]["pairs"] > 0
     hist = cc.checkpoint.load(tmp_path / "concepts.pt")["history"]
-    assert np.mean(hist[-10:]) < 0.7 * np.mean(hist[:10])
+    # a free projection grew its norm until every batch was ~0 or a spike (last 10 steps
+    # 0.006 .. 23 over seeds, and hanging on the thread count); on the unit sphere the
+    # loss falls ~200x for every seed tried (0.5-0.9 -> 0.002-0.004)
+    assert np.mean(hist[-10:]) < 0.1 * np.mean(hist[:10])
     model = cc.ConceptModel.load(tmp_path)
+    assert model.config["unit_output"] and model.mlp.unit
+    with torch.no_grad():
+        norms = model.mlp(torch.from_numpy(protos)).norm(dim=1)
+    assert torch.allclose(norms, torch.ones(len(protos)), atol=1e-5)
+    # which proposal of a frame is the word's was never given: each class is grounded
+    assert [model.classes[i] for i in model.distances(protos).argmin(1)] == classes
     assert model.probability_mode == "calibrated" and model.scale > 0
     paper = cc.ConceptModel.load(tmp_path, probability_mode="paper")
     pc, pp = model.probabilities(protos), paper.probabilities(protos)
@@ -207,6 +239,24 @@ def test_ce_objective_with_prior_negatives_and_calibration(tmp_path):
     with pytest.raises(ValueError, match="negatives"):
         cc.train_concepts(None, tmp_path / "x", proposals_dir=None, steps=1, negatives=1.0,
                           samples=samples, cache=cache)
+    with pytest.raises(ValueError, match="unit_output"):   # not resumed as another geometry
+        cc.train_concepts(None, tmp_path, proposals_dir=None, steps=100, variant="learned",
+                          samples=samples, cache=cache)
+
+
+def test_ce_training_does_not_hang_on_the_thread_count(tmp_path):
+    _, _, cache, samples = ce_set()
+    before, hists = torch.get_num_threads(), []
+    try:
+        for threads in (1, 2):
+            torch.set_num_threads(threads)
+            train_ce(tmp_path / str(threads), samples, cache, steps=30)
+            hists.append(cc.checkpoint.load(tmp_path / str(threads) / "concepts.pt")["history"])
+    finally:
+        torch.set_num_threads(before)
+    # float sums split over 2 threads round differently; the run must not amplify that
+    # (with a free projection the two runs parted by > 1e-3 from step 18; now < 1e-5)
+    np.testing.assert_allclose(hists[0], hists[1], rtol=1e-3, atol=1e-4)
 
 
 def test_model_without_a_fitted_scale_uses_the_papers_rule():
