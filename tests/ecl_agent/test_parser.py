@@ -164,7 +164,6 @@ TINY_ARGS = {"examples": TINY_EXAMPLES, "batch_size": 4, "train_layers": 1, "pro
 
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
-    torch.set_num_threads(1)
     out = tmp_path_factory.mktemp("parser")
     summary = P.train_parser(out, steps=2, **TINY_ARGS)
     return out, summary, P.ParserModel.load(out)

@@ -27,9 +27,6 @@ def synthetic_frame(seed: int, size: int = 64) -> tuple[np.ndarray, np.ndarray]:
     return rgb, inst
 
 
-torch.set_num_threads(1)
-
-
 def tiny_cache(n: int = 4, size: int = 64) -> dict:
     """Training frames at a reduced network input (64 px, grid 32) to keep tests fast."""
     frames = [synthetic_frame(s, size) for s in range(n)]
