@@ -25,13 +25,14 @@ warm-up with uniform soft matching (``warmup`` > 0: every proposal of a frame re
 to the mean of the frame's words; off by default: it did not help in a short trial).
 Options of :func:`train_concepts`, all off by default (the paper's recipe):
 ``objective="ce"`` (cross-entropy over concepts on the matched pairs, logits
-``-s d^2``), ``objective="mil"`` (soft, EM-like matching), ``prior`` (a label-free
-large-and-central proposal prior in the matching cost, read from the mask geometry in
-the proposal feature), ``negatives`` (unmatched proposals pushed off the frame's words),
-``curriculum`` (single-word frames first). ``anchored=True`` is a separate *variant*: the
-demonstration's own interaction masks (ALFRED ``low_actions[*].discrete_action.args.mask``,
-part of the demonstration, not a label) force which proposal the interacted object's
-word is matched to (:func:`mine_anchors`, :func:`attach_anchors`).
+``-s d^2``), ``objective="mil"`` (soft, EM-like matching; both project onto the unit
+sphere, :data:`UNIT_OUTPUT`), ``prior`` (a label-free large-and-central proposal prior
+in the matching cost, read from the mask geometry in the proposal feature), ``negatives``
+(unmatched proposals pushed off the frame's words), ``curriculum`` (single-word frames
+first). ``anchored=True`` is a separate *variant*: the demonstration's own interaction
+masks (ALFRED ``low_actions[*].discrete_action.args.mask``, part of the demonstration,
+not a label) force which proposal the interacted object's word is matched to
+(:func:`mine_anchors`, :func:`attach_anchors`).
 
 The *propagated* recipe (:mod:`ecl_agent.concept_propagation`; ``--recipe propagated`` of
 ``python -m tools.train_perception concepts``; the best measured) goes further with the
