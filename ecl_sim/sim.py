@@ -254,13 +254,8 @@ class Simulator:
             return None, "empty mask"
         if not hasattr(self, "_last_instance"):
             self.observe()
-        ids, counts = np.unique(self._last_instance[mask], return_counts=True)
-        order = np.argsort(-counts, kind="stable")
         seen_far = None
-        for k in order:
-            idx = int(ids[k])
-            if idx == 0:
-                continue
+        for idx, _ in rank_by_iou(self._last_instance, mask):
             thing = self.instance_ids[idx]
             if thing == self.held:
                 continue
@@ -719,3 +714,18 @@ def _rot_z(yaw_deg: float) -> np.ndarray:
     c, s = math.cos(math.radians(yaw_deg)), math.sin(math.radians(yaw_deg))
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
+
+def rank_by_iou(instance: np.ndarray, mask: np.ndarray) -> list[tuple[int, float]]:
+    """ALFRED's interaction rule, its ranking half: the instances under ``mask`` (ids of
+    the ``instance`` frame, the room shell 0 left out) with their IoU against the mask,
+    best first (ties: the lower id). The caller keeps the first that is interactable --
+    not held, within :data:`~ecl_sim.actions.INTERACT_DISTANCE` -- as ALFRED's
+    ``va_interact`` keeps the first visible one. Ranking by IoU, not by pixels under the
+    mask, means a mask that bleeds from a small object onto the counter beneath picks
+    the small object."""
+    ids, inter = np.unique(instance[mask], return_counts=True)
+    areas = np.bincount(instance.ravel(), minlength=int(ids.max()) + 1)
+    n_mask = int(mask.sum())
+    ranked = [(int(i), float(c) / float(areas[i] + n_mask - c))
+              for i, c in zip(ids, inter) if i > 0]
+    return sorted(ranked, key=lambda t: (-t[1], t[0]))
