@@ -173,10 +173,10 @@ def record_trajectory(traj_dir, out, *, verify: bool = False, jpeg_quality: int 
                 info["failures"] = failures
                 info["success"] = ok
                 info["error"] = (poses.get("error") or [None] * len(lows))[i - 1]
-                info["privileged"]["target"] = low["api_action"].get("object_id")
-                if ok and action == "SliceObject" and spec_slices and \
-                        low["api_action"].get("object_id"):
-                    pieces = _slices_of(spec, low["api_action"]["object_id"], n_slices)
+                target = acted_on(low["api_action"])
+                info["privileged"]["target"] = target
+                if ok and action == "SliceObject" and spec_slices and target:
+                    pieces = _slices_of(spec, target, n_slices)
                     table.extend(pieces)
                     n_slices += len(pieces)
             if lows:  # the subgoal of the action just taken (of the first one at step 0)
@@ -192,11 +192,17 @@ def record_trajectory(traj_dir, out, *, verify: bool = False, jpeg_quality: int 
             if i < len(lows):  # the interaction mask the next action used, on this frame
                 rle = (lows[i].get("discrete_action", {}).get("args") or {}).get("mask")
                 cls = {sid: c for sid, c in filter(None, table)}.get(
-                    lows[i]["api_action"].get("object_id"))
+                    acted_on(lows[i]["api_action"]))
                 if rle and cls:
                     layers["concept_mask"] = {cls: ds.decode_mask(rle, (h, w))}
             rec.log_step(i, frame, info, action=action, subgoal=subgoal, agent_layers=layers)
     return Path(out)
+
+
+def acted_on(api_action: dict) -> str | None:
+    """The instance an ALFRED ``api_action`` acted on: a ``PutObject``'s receptacle
+    (``receptacleObjectId``), else ``objectId``; None for navigation (``""`` or absent)."""
+    return api_action.get("receptacleObjectId") or api_action.get("objectId") or None
 
 
 def _subgoal_text(hi: int, high_pddl: list, high_descs: list) -> str:
