@@ -94,7 +94,8 @@ def make_episode(env, split: str, index: int) -> Episode:
             reasons.append("goal not met")
             continue
         program = build_program(task, knife=knife_class(spec) or "Knife")
-        language = describe(task, program, np.random.default_rng([seed, 2]), split=split)
+        language = describe(task, program, np.random.default_rng([seed, 2]), split=split,
+                            scene=spec)  # names and landmarks that fit this room
         return Episode(split, index, scene_id, seed, task, language["task_desc"],
                        tuple(language["high_descs"]), int(result["steps"]),
                        int(result["goal_total"]))
