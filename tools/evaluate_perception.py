@@ -1,7 +1,7 @@
 """``ecl evaluate-perception``: grounding accuracy and depth metrics of trained models.
 
     python -m tools.evaluate_perception --models runs/models --data runs/data/d160 \\
-        --split test_unseen --max-frames 600 --json --out runs/eval/perception
+        --split valid_unseen --max-frames 600 --json --out runs/eval/perception
 
 ``--models`` holds ``proposals/``, ``concepts/`` and ``depth/`` run directories; a missing
 one leaves its metrics null with a note. ``grounding_acc`` counts instances of at least
@@ -27,7 +27,8 @@ DEPTH_KEYS = ("depth_absrel", "depth_rmse", "depth_delta1", "sigma_error_spearma
 def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--models", required=True, help="directory with proposals/ concepts/ depth/")
     p.add_argument("--data", required=True, help="dataset root")
-    p.add_argument("--split", default="test_unseen", help="split to evaluate")
+    p.add_argument("--split", default="valid_unseen",
+                   help="split to evaluate (test splits only when named)")
     p.add_argument("--concepts", default=None,
                    help="concept run directory (default: MODELS/concepts), e.g. an ablation")
     p.add_argument("--max-frames", type=int, default=None,

@@ -26,7 +26,7 @@ def commit_frames(split_dir, traj_data: dict, frames) -> None:
     ds.commit_trajectory(tmp, entry)
 
 
-def write_split(root, split="test_unseen", n_traj=2, n_frames=3, start=0):
+def write_split(root, split="valid_unseen", n_traj=2, n_frames=3, start=0):
     split_dir = root / split
     for t in range(start, start + n_traj):
         frames = [synthetic_frame(10 * t + i) for i in range(n_frames)]
@@ -66,7 +66,7 @@ def test_json_keys_tables_and_png(tmp_path, tiny_models, capsys):
     assert (out / "confusion_predicted.png").read_bytes()[:4] == b"\x89PNG"
     assert (out / "confusion_oracle.png").exists()
     assert "### large objects" in (out / "grounding.md").read_text()
-    assert json.loads((out / "perception.json").read_text())["split"] == "test_unseen"
+    assert json.loads((out / "perception.json").read_text())["split"] == "valid_unseen"  # default
     # the tiny concept model trained on words Apple..: learnable classes and calibration
     assert "grounding_acc_learnable" in result and "Fridge" in result["unlearnable_classes"]
     assert result["calibration"]["n"] >= 0 and result["probability_mode"] in ("calibrated", "paper")
