@@ -179,23 +179,28 @@ def closed_loop(args, agents: list[str], splits: list[str], budget: str,
     (out / "recordings").mkdir(parents=True, exist_ok=True)
     for f in rrds:
         f.replace(out / "recordings" / f.name)
-    results = json.loads((out / "results.json").read_text())
+    results = report.read_results(out / "results.json")["agents"]
     print(report.table1(results))
     print(f"done in {(time.time() - t0) / 60:.1f} min: results {out / 'results.json'} and "
           f"{out / 'results.md'}, models {models}, recordings {out / 'recordings'} "
           f"(watch: ecl view FILE.rrd)")
 
 
+FLOORS = ["noop", "random"]  # beside every learned agent, with the oracle as the ceiling
+
+
 def cmd_demo(args) -> None:
-    """The closed loop on small defaults: ECL on valid_seen and valid_unseen."""
-    closed_loop(args, ["ecl"], ["valid_seen", "valid_unseen"], budget="demo")
+    """The closed loop on small defaults: ECL on valid_seen and valid_unseen, between the
+    floors and ECL-Oracle on the same episodes."""
+    closed_loop(args, FLOORS + ["ecl-oracle", "ecl"], ["valid_seen", "valid_unseen"],
+                budget="demo")
 
 
 def cmd_paper(args) -> None:
     """The full-size configuration: the paper's Table 1 on test_seen and test_unseen."""
     # the fusion ablation on the oracle: the learned agents fail on grounding, and at
     # their success rates 40 episodes cannot tell two fusion rules apart
-    closed_loop(args, ["ecl-oracle", "ecl", "ecl-depth"], ["test_seen", "test_unseen"],
+    closed_loop(args, FLOORS + ["ecl-oracle", "ecl", "ecl-depth"], ["test_seen", "test_unseen"],
                 budget="paper", fusion_ablation=("ecl-oracle",))
 
 
