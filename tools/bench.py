@@ -80,7 +80,7 @@ def _time_raw_render(env, n: int) -> float:
 def _make_env(size: int):
     from ecl_sim.env import HouseholdEnv
     env = HouseholdEnv(scene=BENCH_SCENE, width=size, height=size)
-    env.reset(seed=0)
+    env.reset(seed=0, options={"task": None})  # timing the env, not the task sampler
     return env
 
 
@@ -126,10 +126,10 @@ def _reset_growth(resets: int) -> float:
     scenes = [s for s in list_scenes("valid_unseen")][:6]
     env = HouseholdEnv(width=96, height=96)
     for scene in scenes:  # warm every cache once
-        env.reset(seed=0, options={"scene": scene})
+        env.reset(seed=0, options={"scene": scene, "task": None})
     before = _rss_mb()
     for i in range(resets):
-        env.reset(seed=i, options={"scene": scenes[i % len(scenes)]})
+        env.reset(seed=i, options={"scene": scenes[i % len(scenes)], "task": None})
     growth = _rss_mb() - before
     env.close()
     return round(growth, 2)

@@ -35,7 +35,7 @@ def _frames(size: int, n: int, scene: str) -> tuple[list, dict]:
     """``n`` frames of a short walk and the env step cost measured while taking them."""
     from ecl_sim.env import HouseholdEnv
     env = HouseholdEnv(scene=scene, width=size, height=size)
-    obs, _ = env.reset(seed=0)
+    obs, _ = env.reset(seed=0, options={"task": None})
     frames, wall, cpu = [], [], []
     walk = ["RotateLeft", "MoveAhead", "LookDown", "RotateRight", "MoveAhead", "LookUp"]
     for k in range(n):
@@ -88,7 +88,8 @@ def bench_agent(models: str, agent: str = "ecl", split: str = "valid_unseen",
     for index in range(episodes):
         ep = make_episode(env, split, index)
         obs, info = env.reset(seed=ep.seed, options={"scene": ep.scene_id, "task": ep.task})
-        ag.reset(EpisodeStart(ep.instruction, list(ep.step_instructions), size, size))
+        ag.reset(EpisodeStart(ep.instruction, list(ep.step_instructions), size, size,
+                              seed=ep.seed))
         done = False
         while not done:
             action, w, c = _timed(ag.act, agent_view(ag.access, obs, info))

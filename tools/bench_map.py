@@ -159,7 +159,7 @@ def bench_map(frames: int = 1000, size: int = 160, scene: str = "kitchen_0001_p0
     rng = np.random.default_rng(seed)  # the walk
     noise_rng = np.random.default_rng(seed + 1)  # depth noise: same walk with and without
     env = HouseholdEnv(scene=scene, width=size, height=size)
-    obs, info = env.reset(seed=seed)
+    obs, info = env.reset(seed=seed, options={"task": None})
     start = dict(info["privileged"]["agent"])
     table = info["privileged"]["instances"]
     tracker = PoseTracker(horizon_deg=start["horizon"])
@@ -229,7 +229,7 @@ def bench_nav(trials: int = 10, size: int = 128, scene: str = "kitchen_0001_p0",
     env = HouseholdEnv(scene=scene, width=size, height=size)
     successes, actions, failures, spl, t_plan, t_decide = 0, [], [], [], [], []
     for trial in range(trials):
-        obs, info = env.reset(seed=seed + trial)
+        obs, info = env.reset(seed=seed + trial, options={"task": None})
         start = dict(info["privileged"]["agent"])
         nav = info["privileged"]["navigable"]
         free = nav["free"]
