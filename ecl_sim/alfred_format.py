@@ -23,8 +23,9 @@ these fields; every one is written as they expect:
   "planner_action": {"action": "End", "value": 1}}``.
 * ``images``: one entry per low action, ``{"high_idx", "low_idx", "image_name":
   "%09d.png"}``; the frame after the last action is the file numbered one past the last
-  listed (E.T.'s ``read_traj_images`` convention). Names always end in ``.png`` (as in
-  ALFRED, whose released frames are JPEG files under those names).
+  listed (E.T.'s ``read_traj_images`` convention). Names always end in ``.png``, as
+  ALFRED writes them; with ``rgb_format="jpg"`` the files are ``.jpg``, which E.T. looks
+  for when no ``.png`` exists.
 * ``scene``: ``scene_num``, ``floor_plan``, ``random_seed``, ``init_action``
   (``TeleportFull``), ``object_poses``, ``object_toggles``, ``dirty_and_empty``.
 * ``turk_annotations.anns``: ``[{"assignment_id", "task_desc", "high_descs", "votes"}]``.
@@ -143,8 +144,8 @@ def object_class(object_id: str) -> str:
 # --------------------------------------------------------------------------------------
 
 def mask_bbox(mask: np.ndarray) -> list[int]:
-    """``[x1, y1, x2, y2]`` (column, row; inclusive) of a mask's True pixels; ALFRED
-    writes ``[-1, -1, -1, -1]``-free boxes, so an empty mask gets ``[0, 0, 0, 0]``."""
+    """``[x1, y1, x2, y2]`` (column, row; inclusive) of a mask's True pixels; an empty
+    mask (the expert never acts on one) gets ``[0, 0, 0, 0]``."""
     rows, cols = np.nonzero(np.asarray(mask, bool))
     if len(rows) == 0:
         return [0, 0, 0, 0]

@@ -26,8 +26,8 @@ final view, is the file numbered one past the last listed, as E.T. reads it. Dep
 stored as ``round(depth_m * 1000)`` (uint16, so anything up to 65.535 m; the camera's
 far plane is 12 m): exact to 0.5 mm, below what the renderer resolves. RGB is PNG by
 default because self-supervised depth needs faithful pixels; ``rgb_format="jpg"``
-(quality 95) writes ``.jpg`` files under the same ``.png`` image names, as ALFRED's
-released frames are.
+(quality 95) writes ``.jpg`` files while ``images`` keeps ALFRED's ``.png`` names
+(E.T.'s reader falls back to ``.jpg`` files of the same names).
 
 ``ecl_meta.json`` holds: ``format_version``, ``split``, ``episode``, ``attempt``,
 ``seed``, ``task`` (this suite's task dict), ``expert_steps`` (actions including the
