@@ -75,5 +75,6 @@ def test_prior_from_demonstrations_maps_them_with_the_camera_tilt(tmp_path):
                                       progress=False)
     td = ds.load_trajectory(ds.trajectory_dirs(tmp_path, "train")[0], verify=False)
     assert prior.count == 1
-    assert perception.tilts == [p[3] for p in td["poses"]["pose"]]
+    # the tilt is integrated from odometry (radians), so it matches to float precision
+    assert perception.tilts == pytest.approx([p[3] for p in td["poses"]["pose"]], abs=1e-4)
     assert prior.maps.sum() > 0

@@ -15,7 +15,7 @@ from ecl_sim.catalog import CATALOG  # noqa: E402
 from ecl_sim.recording import (CLASS_NAMES, EpisodeRecorder, annotation_context,  # noqa: E402
                                class_color, class_id, concept_class_map, instance_classes,
                                read_recording)
-from ecl_sim.viewer import ViewError, rerun_binary, target_kind, view  # noqa: E402
+from ecl_sim.viewer import ViewError, acted_on, rerun_binary, target_kind, view  # noqa: E402
 
 SIZE = 96
 SCENE = "kitchen_0000_p0"
@@ -318,8 +318,8 @@ def test_expert_demonstration_masks_have_the_target_class(tmp_path):
     classes = {t.id: t.cls for t in spec.things()}
     checked = 0
     for i, low in enumerate(data["plan"]["low_actions"]):
-        rle = low["discrete_action"]["args"]["mask"]
-        target = low["api_action"]["object_id"]
+        rle = low["discrete_action"]["args"].get("mask")  # ALFRED: navigation has none
+        target = acted_on(low["api_action"])
         if not rle or target not in classes:
             continue
         mask = ds.decode_mask(rle, (64, 64))
