@@ -250,7 +250,8 @@ class EnvProducer:
         tid = path.split("/")[1]
         program = build_program(task, knife=knife_class(spec) or "Knife")
         try:
-            language = describe(task, program, np.random.default_rng([seed, 1]), split=job.split)
+            language = describe(task, program, np.random.default_rng([seed, 1]), split=job.split,
+                                scene=spec)  # names and landmarks that fit this room
         except Exception as e:  # the generator is still being finished: count, do not crash
             raise Rejected("language error", expert_ran=False,
                            detail=f"{type(e).__name__}: {e}") from None
