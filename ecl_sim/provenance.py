@@ -34,7 +34,7 @@ from ecl_sim.files import write_text_atomic
 REPO = Path(__file__).resolve().parents[1]
 TRAINING_RECORD = "provenance.json"  # in a trained module's directory
 SKIP_SUFFIXES = (".partial.pt", ".tmp", ".lock")  # caches and in-flight files
-SKIP_DIRS = ("cache", "logs")  # derived files a model directory may gain after training
+SKIP_DIRS = ("cache", "feature_cache", "logs")  # derived files a model directory gains later
 EMPTY_SHA256 = hashlib.sha256(b"").hexdigest()
 
 

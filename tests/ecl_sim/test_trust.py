@@ -157,8 +157,9 @@ def test_training_refuses_to_resume_on_other_demonstrations(tmp_path):
 def test_model_hash_follows_content_not_caches(tmp_path):
     (tmp_path / "model.pt").write_bytes(b"weights")
     h = directory_hash(tmp_path)
-    (tmp_path / "cache").mkdir()
-    (tmp_path / "cache" / "examples.json").write_text("[]")
+    for cache in ("cache", "feature_cache"):  # the parser's examples, proposal features
+        (tmp_path / cache).mkdir()
+        (tmp_path / cache / "x.json").write_text("[]")
     write_training_record(tmp_path, None, {})
     assert directory_hash(tmp_path) == h
     (tmp_path / "model.pt").write_bytes(b"other weights")
