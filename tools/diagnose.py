@@ -191,7 +191,8 @@ def format_table(summary: dict) -> str:
             byr = summary["by_role"][r]
             row += f" {byr['funnel'][s]:>4d}/{byr['objects']:<4d}"
         lines.append(row)
-    lost = [f"{s} {r['n']}{_lost_detail(r)}" for s, r in summary["lost_at"].items() if r["n"]]
+    lost = [f"{s} {summary['lost_at'][s]['n']}{_lost_detail(summary['lost_at'][s])}"
+            for s in (*STAGES, "none") if summary["lost_at"][s]["n"]]
     lines.append("lost at: " + "; ".join(lost))
     return "\n".join(lines)
 

@@ -101,3 +101,16 @@ def test_only_episodes_the_agent_ran_and_failed_are_re_run(tmp_path):
     (split / "0005.json").write_text("{not json")
     with pytest.raises(ValueError, match="0005.json: not a valid episode record"):
         failed_records(tmp_path / "ecl", "valid_seen")
+
+
+def test_text_table_keeps_the_stage_order_of_a_summary_read_back_from_json():
+    from tools.diagnose import format_table
+    traces = [{"cls": "Apple", "role": "target", "first": {"parsed": 0}, "max_area": 0.01,
+               "min_distance": 2.0},
+              {"cls": "Fridge", "role": "receptacle", "first": dict.fromkeys(fn.STAGES, 0),
+               "max_area": 0.3, "min_distance": 0.8}]
+    summary = fn.summarize([{"mismatch": None, "rerun_success": False, "objects": traces}])
+    summary = json.loads(json.dumps(summary, sort_keys=True))  # as --json prints it
+    text = format_table(summary)
+    assert text.splitlines()[0].split()[3:] == ["target", "recep"]
+    assert "lost at: seen 1 (nearest 2.00 m); none 1 (median max area 30.00 %" in text
