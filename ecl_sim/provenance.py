@@ -29,6 +29,7 @@ import json
 import subprocess
 from pathlib import Path
 
+from ecl_sim.dataset import sha256_file
 from ecl_sim.files import write_text_atomic
 
 REPO = Path(__file__).resolve().parents[1]
@@ -63,14 +64,6 @@ def code_identity(root: Path = REPO) -> dict:
         h.update(name.encode() + b"\0" + sha256_file(Path(root) / name).encode())
     dirty = h.hexdigest() != EMPTY_SHA256
     return {"commit": commit.strip(), "dirty": dirty, "diff": h.hexdigest() if dirty else None}
-
-
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def directory_hash(path: Path) -> str:
