@@ -8,8 +8,8 @@ Example:
 
 Actions are ALFRED's (:data:`ecl_sim.actions.ACTIONS`). ``step`` takes a dict
 ``{"action": index or name, "mask": [H, W] bool}``; the mask picks the
-interaction target by ALFRED's rule (the visible instance within 1.5 m with the
-largest overlap). The expert may pass ``"object_id"`` instead of a mask. A bare
+interaction target by ALFRED's rule (of the instances under it, ranked by IoU with
+the mask, the first not held and within 1.5 m). The expert may pass ``"object_id"`` instead of a mask. A bare
 index or name is accepted for navigation actions.
 
 Observations hold only what a learning agent may use: ``rgb`` [H, W, 3] uint8,

@@ -300,7 +300,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_command(bench, "parser-accuracy", "parser exact match: generated and human",
                 parse_cmd.add_eval_arguments, func=parse_cmd.run_eval)
 
-    d = sub.add_parser("demo", help="the closed loop on small defaults (~10 min)")
+    d = sub.add_parser("demo", help="the closed loop on small defaults (under an hour on 2 cores)")
     _add_loop_arguments(d, "runs/demo", episodes=60, eval_episodes=10)
     d.set_defaults(func=cmd_demo)
     pp = sub.add_parser("paper", help="the full-size configuration: Table 1 (hours)")
