@@ -262,9 +262,7 @@ class EvalWorker:
         except EpisodeUnavailable as e:
             return {"status": "unavailable", "error": str(e)}
         except Exception as e:
-            import traceback
-            return {"status": "crashed", "error": pool.error_text(e),
-                    "traceback": traceback.format_exc()}
+            return _crashed(e)
         recorder = None
         try:
             if job.record:
@@ -273,13 +271,18 @@ class EvalWorker:
                 recorder = EpisodeRecorder(path, episode.instruction, self.width, self.height)
             record = run_episode(self.env, self.agent, episode, recorder)
         except Exception as e:
-            import traceback
-            return {"status": "crashed", "error": pool.error_text(e),
-                    "traceback": traceback.format_exc(), "episode": episode_fields(episode)}
+            return _crashed(e, episode=episode_fields(episode))
         finally:
             if recorder is not None:
                 recorder.close()
         return {"status": "done", "record": record}
+
+
+def _crashed(e: Exception, **extra) -> dict:
+    """A worker's result for an exception raised while it ran a job (call in ``except``)."""
+    import traceback
+    return {"status": "crashed", "error": pool.error_text(e),
+            "traceback": traceback.format_exc(), **extra}
 
 
 def episode_fields(episode: Episode) -> dict:
@@ -353,27 +356,26 @@ def summarize_records(records: list[dict]) -> dict:
     return out
 
 
-def check_provenance(agent_dir: Path, split: str, prov: dict | None) -> None:
-    """Refuse to add episodes of provenance ``prov`` to ``agent_dir/split`` when the
-    records already there were made with other code, models, data, scenes or settings
-    (:class:`ecl_sim.provenance.ProvenanceError`, naming every difference)."""
+def check_provenance(where: Path, records: list[dict], prov: dict | None) -> None:
+    """Refuse to add episodes of provenance ``prov`` to the directory ``where`` whose
+    ``records`` were made with other code, models, data, scenes or settings
+    (:class:`ecl_sim.provenance.ProvenanceError`, naming every difference). The first
+    record stands for all: each was checked against it when it was added."""
     from ecl_sim.provenance import ProvenanceError, differences
-    if prov is None:
+    if prov is None or not records:
         return
-    for record in load_records(agent_dir, split):
-        before = record.get("provenance")
-        if before is None:
-            raise ProvenanceError(
-                f"{Path(agent_dir) / split}: holds episode records without provenance "
-                f"(made before it was recorded, e.g. episode {record.get('episode')}); "
-                "evaluate into a new --out directory")
-        diff = differences(before, prov)
-        if diff:
-            raise ProvenanceError(
-                f"{Path(agent_dir) / split}: its records were made with another provenance "
-                f"than this run; evaluate into a new --out directory. Differences "
-                f"(records there != this run): {'; '.join(diff)}")
-        return  # every record of a directory was checked against the first one's
+    before = records[0].get("provenance")
+    if before is None:
+        raise ProvenanceError(
+            f"{where}: holds episode records without provenance (made before it was "
+            f"recorded, e.g. episode {records[0].get('episode')}); evaluate into a new "
+            "--out directory")
+    diff = differences(before, prov)
+    if diff:
+        raise ProvenanceError(
+            f"{where}: its records were made with another provenance than this run; "
+            f"evaluate into a new --out directory. Differences (records there != this "
+            f"run): {'; '.join(diff)}")
 
 
 def evaluate(agent_factory: Callable, split: str, episodes: int, agent_dir: str | Path,
@@ -387,8 +389,12 @@ def evaluate(agent_factory: Callable, split: str, episodes: int, agent_dir: str 
     from ecl_sim.provenance import restrict
     agent_dir = Path(agent_dir)
     prov = restrict(provenance, [split]) if provenance is not None else None
-    check_provenance(agent_dir, split, prov)
-    todo = [i for i in range(episodes) if _needs_run(episode_path(agent_dir, split, i))]
+    existing = {r["episode"]: r for r in load_records(agent_dir, split)}
+    check_provenance(agent_dir / split, list(existing.values()), prov)
+    # a crashed episode runs again (a worker killed from outside, say); an unavailable
+    # one does not (that is the benchmark's)
+    todo = [i for i in range(episodes)
+            if i not in existing or existing[i].get("status") == "crashed"]
     jobs = [EvalJob(split, i, str(agent_dir), record) for i in todo]
     bar = None
     if progress and jobs:
@@ -428,13 +434,3 @@ def evaluate(agent_factory: Callable, split: str, episodes: int, agent_dir: str 
     write_record(agent_dir / f"summary_{split}.json", summary)
     return summary
 
-
-def _needs_run(path: Path) -> bool:
-    """An episode runs unless its record exists; a crashed one runs again (a worker
-    killed from outside, say), an unavailable one does not (that is the benchmark's)."""
-    if not path.exists():
-        return True
-    try:
-        return json.loads(path.read_text()).get("status") == "crashed"
-    except json.JSONDecodeError as e:
-        raise ValueError(f"{path}: not a valid episode record ({e})") from None
