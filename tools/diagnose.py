@@ -34,6 +34,8 @@ def add_arguments(p) -> None:
     f.add_argument("--json", action="store_true", help="print one JSON object")
     f.add_argument("--no-progress", action="store_true")
     f.set_defaults(func=run_funnel)
+    from tools import diagnose_actions  # ecl diagnose same-actions
+    diagnose_actions.add_parser(sub)
 
 
 # --- what the run holds ---------------------------------------------------------------
