@@ -236,10 +236,10 @@ def test_a_fixture_mapped_as_a_thin_slab_faces_along_its_thin_axis():
 def test_an_object_put_away_excludes_its_receptacle_only_for_its_class():
     from ecl_agent.executor import Executor
     ex = Executor(world=None, program=[])
-    ex.placed_on.append(("PotatoSliced", (0.0, 0.0, 0.0, 0.5, 0.5, 0.9)))
-    assert ex._excluded((0.2, 0.2, 0.9), "PotatoSliced")
-    assert not ex._excluded((0.2, 0.2, 0.9), "Knife")
-    assert not ex._excluded((0.9, 0.2, 0.9), "PotatoSliced")
+    ex.memory.place("PotatoSliced", (0.0, 0.0, 0.0, 0.5, 0.5, 0.9))
+    assert ex.memory.excluded((0.2, 0.2, 0.9), "PotatoSliced")
+    assert not ex.memory.excluded((0.2, 0.2, 0.9), "Knife")
+    assert not ex.memory.excluded((0.9, 0.2, 0.9), "PotatoSliced")
 
 
 def test_a_failed_pickup_rejects_the_false_detection_and_the_search_goes_on():
@@ -315,7 +315,7 @@ def _drain(gen):
 
 
 def test_weakly_mapped_targets_are_checked_up_close_one_by_one():
-    """check_weak walks up to each instance mapped only weakly as the target (nearest
+    """WeakInstances walks up to each instance mapped only weakly as the target (nearest
     first) and stops at the first one that is the target up close; those that are not
     are given up, and instances above the weak threshold only are considered."""
     from ecl_agent import executor as ex
@@ -345,18 +345,20 @@ def test_weakly_mapped_targets_are_checked_up_close_one_by_one():
         return True
     e.approach = approach
     e.visible = lambda cls, avoid=False, inside=None: visited[-1:] == [2.0]
-    assert _drain(e.check_weak("Mug", False)) is True and visited == [1.0, 2.0]
-    assert [g[0] for g in e.gone] == [1.0]                 # the first one was not a mug
+    weak = ex.search.WeakInstances()
+    found = ex.search.Outcome.FOUND
+    assert _drain(weak.run(e, ex.Target("Mug"))) is found and visited == [1.0, 2.0]
+    assert [g[0] for g in e.memory.gone] == [1.0]          # the first one was not a mug
     visited.clear()
     e.visible = lambda *a, **k: False
-    assert _drain(e.check_weak("Mug", False)) is False
+    assert _drain(weak.run(e, ex.Target("Mug"))) is ex.search.Outcome.NEXT
     assert visited == [2.0]                                # 3.0 is below the weak threshold
 
 
 def test_looking_on_visits_open_receptacles_that_accept_the_target_nearest_first():
-    """look_on walks up to the mapped open receptacles an object may lie on, nearest
+    """LookOn walks up to the mapped open receptacles an object may lie on, nearest
     first, a long counter stretch by stretch; closed receptacles and those that do not
-    accept the class are left to look_inside; what was looked over is not again."""
+    accept the class are left to LookInside; what was looked over is not again."""
     from ecl_agent import executor as ex
     grid = BEVGrid(x0=0.0, y0=-1.0, resolution=0.05, shape=(120, 40))
 
@@ -397,15 +399,17 @@ def test_looking_on_visits_open_receptacles_that_accept_the_target_nearest_first
         yield from ()
         return cls == "Mug" and visited[-1] > 3.0            # the mug: the far stretch
     e.seek_in_view = seek
-    assert _drain(e.look_on("Mug")) is True
+    def look_on(cls):
+        return _drain(ex.search.LookOn().run(e, ex.Target(cls))) is ex.search.Outcome.FOUND
+    assert look_on("Mug") is True
     assert visited == [1.0, 2.6, 3.8]                        # shelf, then counter stretches
     assert [f["receptacle"] for n, f in world.events] == ["Shelf", "CounterTop", "CounterTop"]
     visited.clear()
-    assert _drain(e.look_on("Mug")) is False and visited == []   # all looked over
+    assert look_on("Mug") is False and visited == []         # all looked over
     # per class, and a shelf takes no apples
-    assert _drain(e.look_on("Apple")) is False and visited == [2.6, 3.8]
+    assert look_on("Apple") is False and visited == [2.6, 3.8]
     visited.clear()
-    assert _drain(e.look_on("Fridge")) is False and visited == []  # not an object
+    assert look_on("Fridge") is False and visited == []      # not an object
 
 
 def test_a_target_read_beyond_reach_from_its_mapped_ring_is_walked_up_to():
@@ -451,10 +455,10 @@ def test_a_target_read_beyond_reach_from_its_mapped_ring_is_walked_up_to():
     assert walked == [((1.2, 0.0, 0.3), True)]
     walked.clear()
     world.pose = (0.0, 0.0, 0.0, 30.0)
-    world.percept = Percept(0.3)                       # below MIN_ACT_PROB
+    world.percept = Percept(0.3)                       # below min_act_prob
     assert _drain(e.close_in("GarbageCan", False)) is False and walked == []
     world.percept = Percept(0.8)
-    e.rejected.append(("GarbageCan", (1.2, 0.0, 0.3)))  # acting on it failed there before
+    e.memory.reject("GarbageCan", (1.2, 0.0, 0.3))   # acting on it failed there before
     assert _drain(e.close_in("GarbageCan", False)) is False and walked == []
 
 
@@ -505,7 +509,7 @@ def test_a_failed_subgoal_is_tried_again_elsewhere_up_to_the_retry_limit():
                 raise ex.SubgoalFailed("target_not_found", sg["target"])
             yield {"action": "MoveAhead"}
         for name in ("GotoLocation", "HeatObject", "PickupObject"):
-            setattr(e, f"_sg_{name}", failing)
+            e.handlers[name] = lambda ex_, sg: failing(sg)
         actions = [a["action"] for a in e.run()]
         return world, e, calls, actions
 
@@ -515,20 +519,21 @@ def test_a_failed_subgoal_is_tried_again_elsewhere_up_to_the_retry_limit():
     assert calls == ["GotoLocation", "GotoLocation", "PickupObject"]
     assert actions[-3:] == ["MoveAhead", "MoveAhead", "Stop"]
     assert [n for n, _ in world.events] == ["target_not_found", "retry"]
-    assert e.gone == [(0.5, 0.0, 0.4)]  # the one near, not the one 4 m away
+    assert e.memory.gone == [(0.5, 0.0, 0.4)]  # the one near, not the one 4 m away
 
     world, e, calls, actions = run(program, fail=10)
-    assert calls == ["GotoLocation"] * (1 + ex.MAX_RETRIES) and actions[-1] == "Stop"
-    assert [n for n, _ in world.events].count("target_not_found") == 1 + ex.MAX_RETRIES
+    retries = ex.ExecutorConfig().max_retries
+    assert calls == ["GotoLocation"] * (1 + retries) and actions[-1] == "Stop"
+    assert [n for n, _ in world.events].count("target_not_found") == 1 + retries
 
     world, e, calls, actions = run([{"action": "HeatObject", "target": "Mug"},
                                     *program], fail=1)
-    assert calls == ["HeatObject"] and actions[-1] == "Stop" and e.gone == []
+    assert calls == ["HeatObject"] and actions[-1] == "Stop" and e.memory.gone == []
 
 
 def test_failed_opens_while_looking_inside_are_capped_per_episode():
     """Each failed open (no door there, or one already open) counts toward a cap per
-    episode; once it is reached nothing more is opened, and look_inside gives up at
+    episode; once it is reached nothing more is opened, and LookInside gives up at
     once, so that the search never spends the episode's allowance of failed actions."""
     from ecl_agent import executor as ex
 
@@ -546,24 +551,24 @@ def test_failed_opens_while_looking_inside_are_capped_per_episode():
 
     def run(views, spent=0):
         e = ex.Executor(world=World(), program=[])
-        e.search_failures = spent
+        e.memory.search_failures = spent
         e.navigate = e.face = e.approach = nothing
-        e._goal_disc = lambda xy, radius=0.5: None
+        e.goal_disc = lambda xy, radius=0.5: None
         views = iter(views)
-        e._parts_in_view = lambda recep: next(views, [])
+        e.parts_in_view = lambda recep: next(views, [])
         opened = [int(np.argmax(a["mask"].ravel())) for a in
-                  e.open_each({"centroid": (1.0, 0.0, 0.5)}, "Cabinet", "Mug", False)
+                  ex.search.open_each(e, {"centroid": (1.0, 0.0, 0.5)}, "Cabinet", "Mug", False)
                   if a["action"] == "OpenObject"]
         return e, opened
 
     door, other = (1.0, 0.0, 0.5), (1.0, 0.9, 0.5)
     e, opened = run([[(0, door)], [(0, door), (2, other)]])
     assert opened == [0, 2]                 # the door that failed is not tried again
-    assert e.search_failures == 2
-    e, opened = run([[(0, door)], [(2, other)]], spent=ex.SEARCH_FAILURES - 1)
+    assert e.memory.search_failures == 2
+    e, opened = run([[(0, door)], [(2, other)]], spent=ex.ExecutorConfig().search_failures - 1)
     assert opened == [0]                    # the cap is reached: no second open
     e.world.event = lambda *a, **k: pytest.fail("looked inside after the cap")
-    assert _drain(e.look_inside("Mug")) is False
+    assert _drain(ex.search.LookInside().run(e, ex.Target("Mug"))) is ex.search.Outcome.NEXT
 
 
 @pytest.mark.slow
