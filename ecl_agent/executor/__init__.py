@@ -9,7 +9,7 @@ agent and the oracle ablation, and scripted worlds in tests.
 module         concept
 =============  ==============================================================================
 ``config``     :class:`ExecutorConfig`: every tuning constant, with its unit
-``world``      the :class:`World` protocol, action dicts, :class:`Unreachable`, :class:`SubgoalFailed`
+``world``      :class:`World` (what it reads), action dicts, the exceptions its skills raise
 ``memory``     :class:`SearchMemory`: what the search remembers within an episode
 ``geometry``   boxes, headings and tilts, approach rings, a fixture's front, stretches
 ``skills``     :class:`Skills`: see, navigate, face, approach, interact, close what was opened

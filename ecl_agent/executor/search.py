@@ -110,12 +110,12 @@ class InViewOrMapped:
     nothing below would bring it closer)."""
 
     def run(self, ex, t: Target) -> Iterator[dict]:
+        yield from ()  # no action: a generator only, as every strategy
         if ex.visible(t.cls, t.avoid_placed):
             return Outcome.FOUND
         if ex.find(t.cls, t.avoid_placed) is not None:
             return Outcome.STOP
         return Outcome.NEXT
-        yield  # a generator, as every strategy
 
 
 class WeakInstances:

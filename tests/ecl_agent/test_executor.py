@@ -588,3 +588,96 @@ def test_an_episode_acts_the_same_after_another_one():
         assert run(busy, parsers[0], 2) == run(fresh, parsers[1], 2)
     finally:
         env.close()
+
+
+def test_the_search_runs_its_strategies_in_order_until_one_finds_or_stops(monkeypatch):
+    """goto tries search.STRATEGIES in their order: a strategy that finds ends the
+    search (True), one that says stop ends it (False), and the rest are not run."""
+    from ecl_agent.executor import search
+
+    assert [type(s).__name__ for s in search.STRATEGIES] == [
+        "MapAndExplore", "InViewOrMapped", "WeakInstances", "LookInside", "LookOn"]
+    ran = []
+
+    class Says:
+        def __init__(self, name, outcome):
+            self.name, self.outcome = name, outcome
+
+        def run(self, ex, t):
+            ran.append((self.name, t.cls, t.head_on))
+            yield {"action": "LookDown"}
+            return self.outcome
+
+    def goto(*outcomes, cls="Mug"):
+        ran.clear()
+        monkeypatch.setattr(search, "STRATEGIES", tuple(
+            Says(f"s{k}", o) for k, o in enumerate(outcomes)))
+        gen = search.goto(None, cls)
+        actions = []
+        try:
+            while True:
+                actions.append(next(gen))
+        except StopIteration as stop:
+            return stop.value, [r[0] for r in ran], len(actions)
+
+    O = search.Outcome
+    assert goto(O.NEXT, O.FOUND, O.NEXT) == (True, ["s0", "s1"], 2)
+    assert goto(O.NEXT, O.STOP, O.FOUND) == (False, ["s0", "s1"], 2)
+    assert goto(O.NEXT, O.NEXT) == (False, ["s0", "s1"], 2)
+    goto(O.NEXT, cls="Fridge")
+    assert ran == [("s0", "Fridge", True)]      # what opens is approached head on
+
+
+def test_the_executor_spends_what_its_config_allows():
+    """ExecutorConfig is frozen, and the executor reads it: with no retries allowed, a
+    failed goto ends the episode at once."""
+    import dataclasses
+
+    from ecl_agent import executor as ex
+
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ex.DEFAULT.max_retries = 5
+
+    class World:
+        pose = (0.0, 0.0, 0.0, 30.0)
+
+        def __init__(self):
+            self.events = []
+
+        def event(self, name, **fields):
+            self.events.append(name)
+
+    def failing(executor, sg):
+        raise ex.SubgoalFailed("target_not_found", sg["target"])
+        yield
+
+    for retries, events in ((0, ["target_not_found"]),
+                            (1, ["target_not_found", "retry", "target_not_found"])):
+        world = World()
+        world.map = type("Map", (), {"instances": lambda self, cls, min_prob: []})()
+        e = ex.Executor(world, [{"action": "GotoLocation", "target": "Mug"}],
+                        config=ex.ExecutorConfig(max_retries=retries))
+        e.handlers["GotoLocation"] = failing
+        assert [a["action"] for a in e.run()][-1] == "Stop"
+        assert world.events == events
+
+
+def test_search_memory_answers_by_place_and_class():
+    """The memory's queries: given up within gone_radius, rejected only for the class it
+    failed on, a part opened before is the same door, a fixture's front judged once."""
+    from ecl_agent.executor import ExecutorConfig, SearchMemory
+
+    m = SearchMemory(ExecutorConfig(gone_radius=0.3))
+    m.give_up((1.0, 1.0, 0.5))
+    assert m.is_gone((1.2, 1.0, 0.5)) and not m.is_gone((1.4, 1.0, 0.5))
+    m.reject("Knife", (2.0, 0.0, 0.9))
+    assert m.rejected_at((2.1, 0.0, 0.9), "Knife") and not m.rejected_at((2.1, 0.0, 0.9), "Fork")
+    assert m.rejected_instance({"bbox": (1.5, -0.5, 0.0, 2.5, 0.5, 1.0),
+                                "centroid": (2.4, 0.4, 0.5)}, "Knife")
+    m.mark_opened((0.0, 0.0, 0.5))
+    assert m.was_opened((0.1, 0.1, 0.6)) and not m.was_opened((0.0, 0.0, 0.8))
+    judged = []
+    side = m.front((3.02, 4.0, 1.0), lambda: judged.append(1) or (1, 0))
+    assert side == (1, 0) and m.front((2.98, 4.01, 0.2), lambda: (0, 1)) == (1, 0)
+    assert judged == [1]
+    assert m.miss((1.0, 2.0, 0.0)) == 1 and m.miss((1.0, 2.0, 0.0)) == 2
