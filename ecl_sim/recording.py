@@ -877,7 +877,8 @@ def bench_recording(scene: str = "kitchen_0000_p0", steps: int = 60, width: int 
     ``log_step`` wall times (ms), ``ratio`` (sum of log_step / sum of env.step wall time),
     ``ratio_median``, ``ratio_cpu`` (the same with the calling thread's CPU time), the
     file size and ``kb_per_step``.
-    Command line: ``python -m ecl_sim.recording [--steps N] [--size 300] [--depth-format f32]``.
+    Command line: ``python -m tools.bench_recording_cmd [--steps N] [--size 300]
+    [--depth-format f32]``.
     """
     import gymnasium as gym
 
@@ -935,18 +936,3 @@ def bench_recording(scene: str = "kitchen_0000_p0", steps: int = 60, width: int 
               f"{size / 1024:.0f} KB / {rec.frames} frames = "
               f"{result['kb_per_step']:.1f} KB per step")
     return result
-
-
-if __name__ == "__main__":
-    import argparse
-    import json
-
-    ap = argparse.ArgumentParser(description="bench_recording: logging cost and size per step")
-    ap.add_argument("--scene", default="kitchen_0000_p0")
-    ap.add_argument("--steps", type=int, default=60)
-    ap.add_argument("--size", type=int, default=300)
-    ap.add_argument("--out", default="/tmp/ecl_bench_recording.rrd")
-    ap.add_argument("--depth-format", default="u16", choices=DEPTH_FORMATS)
-    a = ap.parse_args()
-    print(json.dumps(bench_recording(a.scene, a.steps, a.size, a.size, a.out,
-                                     depth_format=a.depth_format), indent=1))

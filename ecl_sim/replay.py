@@ -12,17 +12,11 @@ snapshot (by its sha256). The first difference found is reported.
 
 from __future__ import annotations
 
-import json
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from ecl_sim import dataset as ds
-
-
-class ReplayMismatch(ValueError):
-    """Raised by the CLI handler when a replay does not match."""
 
 
 def _diff(name: str, stored: np.ndarray, fresh: np.ndarray) -> str | None:
@@ -168,8 +162,10 @@ def replay_many(dirs, scenes_root: str | Path | None = None, verify: bool = True
     return {"checked": checked, "matched": matched, "mismatched": mismatched, "errors": errors}
 
 
-def _expand(paths) -> list[Path]:
-    """Trajectory folders from CLI arguments: a trajectory, a split folder or a root."""
+def expand_dirs(paths) -> list[Path]:
+    """The trajectory folders ``paths`` name: each is a trajectory, a split folder (its
+    manifest's trajectories) or a dataset root (every split's); anything else is kept
+    as it is, for :func:`replay` to report."""
     out = []
     for p in map(Path, paths):
         if (p / ds.TRAJ_JSON).exists():
@@ -181,44 +177,5 @@ def _expand(paths) -> list[Path]:
                 if (c / ds.MANIFEST).exists():
                     out.extend(c / e.get("path", tid) for tid, e in ds.read_manifest(c).items())
         else:
-            out.append(p)  # let replay report it
+            out.append(p)
     return out
-
-
-def add_replay_arguments(p) -> None:
-    """``ecl replay TRAJ_DIR... [--json]`` (a split folder or dataset root expands to its
-    trajectories)."""
-    p.add_argument("dirs", nargs="+", metavar="TRAJ_DIR")
-    p.add_argument("--json", action="store_true")
-
-
-def cmd_replay(args) -> dict:
-    result = replay_many(_expand(args.dirs))
-    if args.json:
-        print(json.dumps(result, indent=1, sort_keys=True))
-    else:
-        for m in result["mismatched"]:
-            print(f"MISMATCH {m['dir']}: {m['first_mismatch']}")
-        for e in result["errors"]:
-            print(f"ERROR    {e['dir']}: {e['error']}")
-        print(f"{result['matched']} of {result['checked']} trajectories replay exactly")
-    if result["matched"] != result["checked"]:
-        raise ReplayMismatch(f"{result['checked'] - result['matched']} of {result['checked']} "
-                             f"trajectories did not replay exactly")
-    return result
-
-
-def main(argv: list[str] | None = None) -> int:
-    import argparse
-    ap = argparse.ArgumentParser(prog="python -m ecl_sim.replay")
-    add_replay_arguments(ap)
-    try:
-        cmd_replay(ap.parse_args(argv))
-    except ReplayMismatch as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,7 +1,6 @@
-"""``ecl view TARGET [--save OUT.rrd] [--serve [--bind ADDR] [--port P] [--grpc-port Q]]``:
-watch an episode in the Rerun viewer.
+"""Watch an episode in the Rerun viewer (:func:`view`, behind ``ecl view``).
 
-TARGET is one of
+The target is one of
 
 * an ``.rrd`` file (any Rerun recording, e.g. one written by
   :class:`ecl_sim.recording.EpisodeRecorder`);
@@ -23,13 +22,13 @@ TARGET is one of
 
 By default the native viewer is spawned on the recording; ``save`` writes the ``.rrd``
 instead (no viewer); ``serve`` hosts the web viewer (``rerun --web-viewer``) and blocks.
-The served viewer listens on two ports, the web page's (``--port``, default 9090) and
-the gRPC server's that streams the recording to it (``--grpc-port``, default 9876), both
-on ``--bind`` (default ``127.0.0.1``: this machine only; ``0.0.0.0`` or ``::`` opens
+The served viewer listens on two ports, the web page's (``web_port``, default 9090) and
+the gRPC server's that streams the recording to it (``grpc_port``, default 9876), both
+on ``bind`` (default ``127.0.0.1``: this machine only; ``0.0.0.0`` or ``::`` opens
 them to every network interface).
 
-Wire into ``tools/cli.py`` with :func:`add_arguments` and :func:`cmd_view` (importing
-this module is cheap: Rerun, OpenCV and the simulator load only when a view runs).
+Importing this module is cheap: Rerun, OpenCV and the simulator load only when a view
+runs.
 """
 
 from __future__ import annotations
@@ -416,49 +415,3 @@ def _host(bind: str) -> str:
     if ipaddress.ip_address(bind).is_unspecified:
         return "localhost"
     return f"[{bind}]" if ":" in bind else bind
-
-
-def add_arguments(parser) -> None:
-    """The ``ecl view`` arguments."""
-    parser.add_argument("target", help="an .rrd file, a demonstration folder (traj_data.json) "
-                                       "or an evaluation-episode .json")
-    parser.add_argument("--save", metavar="OUT.rrd", default=None,
-                        help="write the recording to OUT.rrd instead of opening a viewer")
-    parser.add_argument("--serve", action="store_true",
-                        help="serve the web viewer (http://ADDR:PORT, ADDR from --bind) "
-                             "instead of the native viewer")
-    parser.add_argument("--bind", metavar="ADDR", default=DEFAULT_BIND,
-                        help="IP address the served viewer listens on (--serve); default "
-                             f"{DEFAULT_BIND}, this machine only; 0.0.0.0 or :: for every "
-                             "network interface")
-    parser.add_argument("--port", "--web-port", dest="port", type=int, default=WEB_PORT,
-                        help=f"web viewer HTTP port (--serve; default {WEB_PORT})")
-    parser.add_argument("--grpc-port", type=int, default=GRPC_PORT,
-                        help="gRPC port the web viewer streams the recording from "
-                             f"(--serve; default {GRPC_PORT})")
-
-
-def cmd_view(args) -> None:
-    """Run ``ecl view`` from parsed arguments; raises :class:`ViewError` on a bad target,
-    address or port."""
-    path = view(args.target, save=args.save, serve=args.serve, web_port=args.port,
-                grpc_port=args.grpc_port, bind=args.bind)
-    if args.save:
-        print(path)
-
-
-def main(argv=None) -> int:
-    import argparse
-    parser = argparse.ArgumentParser(prog="ecl view", description=__doc__.split("\n")[0])
-    add_arguments(parser)
-    args = parser.parse_args(argv)
-    try:
-        cmd_view(args)
-    except ViewError as e:
-        print(f"ecl view: {e}", file=sys.stderr)
-        return 2
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

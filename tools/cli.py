@@ -107,14 +107,6 @@ def cmd_bench_env(args) -> None:
     _print_figures(bench_env(n=args.steps, resets=args.resets), args.json)
 
 
-def cmd_view(args) -> None:
-    from ecl_sim.viewer import ViewError, cmd_view as run
-    try:
-        run(args)
-    except ViewError as e:
-        raise CommandError(str(e)) from None
-
-
 def _print_summary(summary, show: bool = True, brief: bool = False) -> None:
     """Print a command's result dict: JSON, or (``brief``) one ``key: value`` line per
     scalar entry."""
@@ -257,21 +249,18 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--resets", type=int, default=1000)
     b.set_defaults(func=cmd_bench_env)
 
-    from ecl_sim.generate import (add_bench_generate_arguments, add_generate_arguments,
-                                  cmd_bench_generate, cmd_generate)
-    from ecl_sim.replay import add_replay_arguments, cmd_replay
-    add_command(sub, "generate", "scripted-expert demonstrations", add_generate_arguments,
-                func=cmd_generate)
+    from tools import generate_cmd, replay_cmd, view_cmd
+    add_command(sub, "generate", "scripted-expert demonstrations",
+                generate_cmd.add_generate_arguments, func=generate_cmd.cmd_generate)
     add_command(sub, "replay", "replay trajectories and check frames match",
-                add_replay_arguments, func=cmd_replay)
+                replay_cmd.add_replay_arguments, func=replay_cmd.cmd_replay)
     from tools import dataset_cmd
     dataset_cmd.add_arguments(sub)
     add_command(bench, "generate", "trajectories per minute (1, 2 workers), bytes/frame",
-                add_bench_generate_arguments, func=cmd_bench_generate)
+                generate_cmd.add_bench_generate_arguments, func=generate_cmd.cmd_bench_generate)
 
-    from ecl_sim.viewer import add_arguments as add_view_arguments
-    add_command(sub, "view", "watch an episode in the Rerun viewer", add_view_arguments,
-                func=cmd_view)
+    add_command(sub, "view", "watch an episode in the Rerun viewer",
+                view_cmd.add_view_arguments, func=view_cmd.cmd_view)
 
     from tools import evaluate as evaluate_cmd
     from tools import evaluate_perception, parse_cmd

@@ -2,7 +2,6 @@
 resume. The env-free SyntheticProducer exercises the process/IO machinery quickly; the
 real expert runs in test_replay.py and in the slow tests here."""
 
-import argparse
 import json
 import os
 import signal
@@ -14,8 +13,7 @@ from pathlib import Path
 import pytest
 
 from ecl_sim import dataset as ds
-from ecl_sim.generate import (SyntheticProducer, add_generate_arguments, cmd_generate,
-                              episode_seed, generate)
+from ecl_sim.generate import SyntheticProducer, episode_seed, generate
 from ecl_sim.splits import list_scenes
 
 REPO = Path(__file__).resolve().parents[2]
@@ -211,37 +209,12 @@ def test_kill_9_then_resume_equals_uninterrupted(tmp_path):
         ds.load_trajectory(d)  # every checksum verifies
 
 
-def test_cli_handler_json(tmp_path, capsys, monkeypatch):
-    ap = argparse.ArgumentParser()
-    add_generate_arguments(ap)
-    args = ap.parse_args(["--split", "train", "--episodes", "2", "--workers", "0",
-                          "--out", str(tmp_path), "--json"])
-    import ecl_sim.generate as gen
-    real = gen.generate
-    monkeypatch.setattr(gen, "generate",
-                        lambda *a, **k: real(*a, **{**k, "producer": SyntheticProducer()}))
-    cmd_generate(args)
-    summary = json.loads(capsys.readouterr().out)
-    for key in ("accepted", "rejected", "rejected_by_reason", "expert_success_rate",
-                "expert_success_rate_attempted", "by_task_type", "by_room_type", "crashed",
-                "seconds"):
-        assert key in summary
-    assert summary["accepted"] == 2
-
-
 def test_ray_missing_is_a_clear_error(tmp_path, monkeypatch):
     monkeypatch.setitem(sys.modules, "ray", None)  # as if not installed
     with pytest.raises(RuntimeError, match=r"pip install 'ecl-sim\[ray\]'"):
         generate("train", 1, tmp_path, executor="ray", producer=SyntheticProducer(),
                  progress=False)
     assert not (tmp_path / "train").exists()
-    # through the CLI handler: a ValueError, which `ecl` prints as one line (exit 2)
-    ap = argparse.ArgumentParser()
-    add_generate_arguments(ap)
-    args = ap.parse_args(["--split", "train", "--episodes", "1", "--out", str(tmp_path),
-                          "--executor", "ray"])
-    with pytest.raises(ValueError, match="needs Ray"):
-        cmd_generate(args)
 
 
 def test_worker_times_itself_so_any_executor_reports_real_timing(tmp_path):

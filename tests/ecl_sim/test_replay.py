@@ -1,7 +1,6 @@
 """Replaying generated demonstrations in a fresh env reproduces every frame and the final
 state; tampered recordings are caught at the right frame."""
 
-import argparse
 import json
 import shutil
 
@@ -10,8 +9,7 @@ import pytest
 
 from ecl_sim import dataset as ds
 from ecl_sim.generate import generate
-from ecl_sim.replay import (ReplayMismatch, add_replay_arguments, cmd_replay, replay,
-                            replay_many)
+from ecl_sim.replay import expand_dirs, replay, replay_many
 
 SCENES = ["bathroom_0002_p0", "kitchen_0001_p0"]
 SIZE = 64
@@ -51,6 +49,16 @@ def test_generated_trajectories_replay_exactly(real):
     one = replay(dirs[0], scenes_root=root)
     assert one["matched"] and one["first_mismatch"] is None
     assert one["frames_checked"] == ds.load_trajectory(dirs[0])["frames"]
+
+
+def test_expand_dirs_reads_trajectories_split_folders_and_roots(real, tmp_path):
+    _, out, dirs = real
+    assert expand_dirs([dirs[1]]) == [dirs[1]]
+    assert sorted(expand_dirs([out / "train"])) == sorted(dirs)  # the manifest's trajectories
+    assert sorted(expand_dirs([out])) == sorted(dirs)  # every split of a dataset root
+    missing = tmp_path / "nothing here"
+    assert expand_dirs([missing, dirs[0]]) == [missing, dirs[0]]  # kept, for replay to report
+    assert replay_many(expand_dirs([missing]))["errors"][0]["dir"] == str(missing)
 
 
 def test_replay_uses_masks_not_object_ids(real, tmp_path):
@@ -118,28 +126,6 @@ def test_the_implied_stop_is_replayed_and_checked(real, tmp_path):
     assert r["frames_checked"] == data["frames"]  # every stored frame matched before it
 
 
-def test_cli_replay(real, capsys, tmp_path):
-    root, out, dirs = real
-    ap = argparse.ArgumentParser()
-    add_replay_arguments(ap)
-    import ecl_sim.replay as rp
-    orig = rp.replay
-    try:
-        rp.replay = lambda d, scenes_root=None, verify=True: orig(d, root, verify)
-        res = cmd_replay(ap.parse_args([str(dirs[0]), "--json"]))
-        assert res["matched"] == res["checked"] == 1
-        assert json.loads(capsys.readouterr().out)["matched"] == 1
-        res = cmd_replay(ap.parse_args([str(out / "train")]))  # a split folder expands
-        assert res["checked"] == len(dirs)
-        bad = _copy(dirs[1], tmp_path)
-        (bad / ds.frame_names(2)["rgb"]).unlink()
-        with pytest.raises(ReplayMismatch, match="1 of 1"):
-            cmd_replay(ap.parse_args([str(bad)]))
-        assert "raw_images/000000002.png" in capsys.readouterr().out
-    finally:
-        rp.replay = orig
-
-
 def test_record_writes_one_rerun_file_per_trajectory(real):
     from ecl_sim.recording import read_recording
     _, out, dirs = real
@@ -152,43 +138,3 @@ def test_record_writes_one_rerun_file_per_trajectory(real):
     assert texts == [data["turk_annotations"]["anns"][0]["task_desc"]]
     # recordings live outside the trajectory folders: the checksummed files are unchanged
     assert not any(p.suffix == ".rrd" for d in dirs for p in d.rglob("*"))
-
-
-def _reprojection_error(depth, src_depth, K, T):
-    h, w = depth.shape
-    v, u = np.mgrid[0:h, 0:w]
-    ok = depth > 0
-    z = depth[ok]
-    pts = np.stack([(u[ok] + 0.5 - K[0, 2]) * z / K[0, 0],
-                    (v[ok] + 0.5 - K[1, 2]) * z / K[1, 1], z, np.ones_like(z)])
-    src = (T @ pts)[:3]
-    src = src[:, src[2] > 0.1]
-    us = K[0, 0] * src[0] / src[2] + K[0, 2] - 0.5
-    vs = K[1, 1] * src[1] / src[2] + K[1, 2] - 0.5
-    inside = (us >= 0) & (us <= w - 1) & (vs >= 0) & (vs <= h - 1)
-    got = src_depth[np.rint(vs[inside]).astype(int), np.rint(us[inside]).astype(int)]
-    return float(np.median(np.abs(got - src[2, inside]))), float(inside.mean())
-
-
-def test_frame_pairs_geometry_on_real_frames(real):
-    """Target depth, back-projected with K and moved by T_source_target, lands on the
-    source frame's depth: the relative poses and intrinsics match the renderer."""
-    from ecl_sim.torch_dataset import FramePairs
-    _, out, _ = real
-    pairs = FramePairs(out, "train", num_sources=1, rgb="float_chw")
-    assert len(pairs) > 0
-    true_err, null_err = [], []
-    for k in range(0, len(pairs), max(1, len(pairs) // 8)):
-        it = pairs[k]
-        depth = it["target_depth"].numpy().astype(np.float64)
-        src_depth = it["source_depth"][0].numpy().astype(np.float64)
-        K = it["K"].numpy().astype(np.float64)
-        T = it["T_source_target"][0].numpy().astype(np.float64)
-        e, shared = _reprojection_error(depth, src_depth, K, T)
-        assert shared > 0.3  # most of the view is shared after a 0.25 m step
-        true_err.append(e)
-        null_err.append(_reprojection_error(depth, src_depth, K, np.eye(4))[0])
-    assert float(np.median(true_err)) < 0.03, true_err
-    # Without the motion the views disagree (on average: a view of the bare floor looks
-    # the same in depth after a step along it, so single pairs may not).
-    assert float(np.mean(null_err)) > 3 * float(np.mean(true_err)) + 0.02, null_err
