@@ -3,7 +3,7 @@
 Self-supervised (default): the network of :mod:`ecl_agent.depth_net` predicts the target
 frame's disparity and log sigma; each source frame (the same view within
 ``pair_window`` frames, reached by a MoveAhead, known metric odometry
-``T_source_target``: :class:`ecl_sim.torch_dataset.FramePairs`) is warped into the target
+``T_source_target``: :class:`ecl_agent.depth_pairs.FramePairs`) is warped into the target
 with that depth
 (:mod:`ecl_agent.warping`); the loss (:mod:`ecl_agent.photometric`) at every scale is
 the uncertainty-weighted minimum reprojection error ``r * exp(-s) + s`` over
@@ -156,7 +156,7 @@ def load_training_set(root: Path, split: str, cfg: DepthConfig, progress: bool =
     """Decode the frames a run needs (pairs' frames, or every frame when supervised)."""
     from tqdm import tqdm
     from ecl_sim.dataset import frame_names
-    from ecl_sim.torch_dataset import FramePairs, relative_pose
+    from ecl_agent.depth_pairs import FramePairs, relative_pose
     from ecl_sim.camera import intrinsics
     pairs = FramePairs(root, split, num_sources=cfg.num_sources, rgb="uint8_hwc",
                        window=cfg.pair_window)

@@ -8,7 +8,7 @@ Conventions (those of :mod:`ecl_sim.camera`):
   intrinsics ``K`` of :func:`ecl_sim.camera.intrinsics` put the principal point at
   ``(W / 2, H / 2)`` in these coordinates;
 * ``T_source_target`` (4x4) maps target-camera points into the source camera, as
-  served by :class:`ecl_sim.torch_dataset.FramePairs`.
+  served by :class:`ecl_agent.depth_pairs.FramePairs`.
 
 :func:`inverse_warp` resamples a source image at the pixels where the target's points
 land in the source view (``torch.nn.functional.grid_sample``, ``align_corners=False``,

@@ -32,7 +32,7 @@ def rendered_batch():
     """Three real renders along two MoveAheads: target = middle, sources = [prev, next]."""
     from ecl_sim.camera import intrinsics
     from ecl_sim.env import HouseholdEnv
-    from ecl_sim.torch_dataset import relative_pose
+    from ecl_agent.depth_pairs import relative_pose
     env = HouseholdEnv(scene="kitchen_0001_p0", width=64, height=64)
     try:
         obs, info = env.reset(seed=0)

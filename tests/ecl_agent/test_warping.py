@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import torch
 
+from ecl_agent.depth_pairs import relative_pose
 from ecl_agent.warping import backproject, inverse_warp, pixel_grid, project, scale_intrinsics
 from ecl_sim.camera import intrinsics
-from ecl_sim.torch_dataset import relative_pose
 
 SIZE = 96
 
