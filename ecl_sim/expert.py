@@ -84,8 +84,7 @@ class Expert:
         return info
 
     def _mask(self, thing_id: str) -> np.ndarray:
-        idx = self.sim.instance_ids.index(thing_id)
-        return self.sim._last_instance == idx
+        return self.sim.instance_mask(thing_id)
 
     # --- binding classes to instances ---------------------------------------------------
     def _live(self, cls: str) -> list[str]:
@@ -126,7 +125,7 @@ class Expert:
         t = self.task
         dests = [STATE_CHANGES[t["task_type"]][2]] if t["task_type"] in STATE_CHANGES else []
         dests += [c for c in (t["mrecep_target"] or t["parent_target"],) if c]
-        size = self.sim._thing_spec[obj].size
+        size = self.sim.spec_of(obj).size
         return all(any(self._has_room(r, obj, size, c == t["parent_target"])
                        for r in self._live(c)) for c in dests)
 
@@ -137,7 +136,7 @@ class Expert:
                  and not self.delivered)
         if not first:
             return self.sim.has_room(recep, [size], exclude=(obj,))
-        return any(self.sim.has_room(recep, [size, self.sim._thing_spec[p].size],
+        return any(self.sim.has_room(recep, [size, self.sim.spec_of(p).size],
                                      exclude=(obj, p)) for p in self._partners(obj))
 
     def _partners(self, obj: str) -> list[str]:
@@ -309,7 +308,7 @@ class Expert:
 
     def _sg_CleanObject(self, sg, k):
         basin = self._receptacle("SinkBasin")
-        faucets = [f for f, b in self.sim._faucet_basin.items() if b == basin]
+        faucets = self.sim.faucets_of(basin)
         if not faucets:
             raise ExpertFailure("missing receptacle", "Faucet")
         held = self.sim.held
@@ -337,8 +336,7 @@ class Expert:
         again. Falls back to :meth:`_goto` when no reachable pose sees a free spot."""
         sim = self.sim
         accept = _sees_free_spot(sim, recep)
-        if interactable(sim, recep) and accept(sim.agent.camera(),
-                                               (sim._last_instance, sim._last_depth)):
+        if interactable(sim, recep) and accept(sim.agent.camera(), sim.last_view):
             return
         plan = plan_to(sim, recep, accept=accept) or plan_to(sim, recep, FALLBACK_REACH, accept)
         if plan is None:
@@ -381,8 +379,7 @@ def min_pixels(sim) -> int:
 
 def interactable(sim, target: str) -> bool:
     """Is ``target`` in the last observation with enough pixels, and within reach?"""
-    idx = sim.instance_ids.index(target)
-    pixels = int((sim._last_instance == idx).sum())
+    pixels = int(sim.instance_mask(target).sum())
     return pixels >= min_pixels(sim) and sim.distance_to(target) <= INTERACT_DISTANCE
 
 
@@ -393,7 +390,7 @@ def _free_cells(sim) -> np.ndarray:
     doors = sim.door_rects()  # computed once, not per cell
     for i, j in zip(*np.nonzero(free)):
         x, y = grid.point(i, j)
-        if sim._door_blocks(x, y, doors):
+        if sim.door_blocks(x, y, doors):
             free[i, j] = False
     return free
 
@@ -428,7 +425,7 @@ class SpotTest:
         return len(self._candidates(pose)) > 0
 
     def __call__(self, pose: CameraPose, view) -> bool:
-        return any(self.sim._sees_point(self.target, s, pose, view)
+        return any(self.sim.sees_point(self.target, s, pose, view)
                    for s in self._candidates(pose))
 
 

@@ -29,7 +29,7 @@ from ecl_sim.catalog import CATALOG, KNIVES
 from ecl_sim.fit import OVERHANG, footprint_at, free_spots, room_for, spot_distance
 from ecl_sim.geometry import point_rect_distance
 from ecl_sim.navgrid import AGENT_HEIGHT, AGENT_RADIUS, NavGrid, navgrid_of
-from ecl_sim.spec import ObjectSpec, Pose, SceneSpec
+from ecl_sim.spec import FixtureSpec, ObjectSpec, Pose, SceneSpec
 from ecl_sim.states import (OPEN_THRESHOLD, RegionCache, ThingState, apply_rules, container_of,
                             contents, tint, world_regions)
 
@@ -124,7 +124,24 @@ class Simulator:
         self._last_depth = depth
         return Observation(rgb=rgb, depth=depth, instance=self._last_instance)
 
+    @property
+    def last_view(self) -> tuple[np.ndarray, np.ndarray]:
+        """(instance ids, depth) of the last observation, as :meth:`sees_point` takes a view."""
+        return self._last_instance, self._last_depth
+
+    def instance_mask(self, thing_id: str) -> np.ndarray:
+        """Where ``thing_id`` shows in the last observation (bool [H, W])."""
+        return self._last_instance == self.instance_ids.index(thing_id)
+
     # --- privileged state ---------------------------------------------------------------
+    def spec_of(self, thing_id: str) -> FixtureSpec | ObjectSpec:
+        """The spec of a fixture or object, or of a slice made since the load."""
+        return self._thing_spec[thing_id]
+
+    def faucets_of(self, basin: str) -> list[str]:
+        """The faucets that fill ``basin`` (each faucet fills its nearest sink basin)."""
+        return [f for f, b in self._faucet_basin.items() if b == basin]
+
     def is_open(self, fixture_id: str) -> bool:
         t = self._thing_spec[fixture_id]
         return t.joint is not None and self.world.joint(fixture_id) > OPEN_THRESHOLD
@@ -172,7 +189,7 @@ class Simulator:
         a = self.agent
         nx = round(a.x + MOVE_STEP * math.cos(math.radians(a.yaw)), 4)
         ny = round(a.y + MOVE_STEP * math.sin(math.radians(a.yaw)), 4)
-        if not self.grid.is_free(nx, ny) or self._door_blocks(nx, ny):
+        if not self.grid.is_free(nx, ny) or self.door_blocks(nx, ny):
             return ActionResult("MoveAhead", False, "blocked")
         a.x, a.y = nx, ny
         self._carry_held()
@@ -191,8 +208,9 @@ class Simulator:
                 rects.append((lo[0] - r, lo[1] - r, hi[0] + r, hi[1] + r))
         return rects
 
-    def _door_blocks(self, x: float, y: float, rects=None) -> bool:
-        """Do open doors and drawers stop the agent's body at (x, y)?"""
+    def door_blocks(self, x: float, y: float, rects=None) -> bool:
+        """Do open doors and drawers stop the agent's body at (x, y)? ``rects``: those of
+        :meth:`door_rects`, when the caller tests many points."""
         rects = self.door_rects() if rects is None else rects
         return any(x0 < x < x1 and y0 < y < y1 for x0, y0, x1, y1 in rects)
 
@@ -416,7 +434,7 @@ class Simulator:
                 # Reach is measured as interactions measure it: to the nearest point of
                 # the object's box (the top of one standing at a bin's bottom).
                 top = (x, y, pos[2] + 0.8 * float(size[2]))
-                awkward = (not (self._sees_point(target, pos) or self._unoccluded(top))
+                awkward = (not (self.sees_point(target, pos) or self._unoccluded(top))
                            or spot_distance(cam, pos, yaw, size) > INTERACT_DISTANCE)
                 # Awkward spots: the region's middle first (the most likely to come into
                 # view from elsewhere; the near side of a deep basin hides behind its rim).
@@ -455,7 +473,7 @@ class Simulator:
                   if s.cls == cls and i != self.held and not s.sliced]
         return min(others, key=lambda z: (z[0] * z[1], z), default=self.held_size())
 
-    def _sees_point(self, thing_id: str, point, pose: CameraPose | None = None,
+    def sees_point(self, thing_id: str, point, pose: CameraPose | None = None,
                     view: tuple | None = None) -> bool:
         """Is ``point``, on ``thing_id``'s surface, itself in view (not hidden behind another
         part of it)? ``view`` = (instance, depth) seen from ``pose``; default: the last

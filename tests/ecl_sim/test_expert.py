@@ -84,10 +84,10 @@ def test_put_in_the_fridge_leaves_the_object_in_reach(env):
     _drive(env, expert._goto(fridge))
     _step(env, {"action": "OpenObject", "mask": expert._mask(fridge)})
     sees_spot = _sees_free_spot(sim, fridge)
-    here = (sim.agent.camera(), (sim._last_instance, sim._last_depth))
+    here = (sim.agent.camera(), sim.last_view)
     assert not sees_spot(*here)  # the case _goto_put is for: putting here went wrong
     _drive(env, expert._goto_put(fridge))
-    assert sees_spot(sim.agent.camera(), (sim._last_instance, sim._last_depth))
+    assert sees_spot(sim.agent.camera(), sim.last_view)
     _step(env, {"action": "PutObject", "mask": expert._mask(fridge)})
     assert sim.states[apple].parent == fridge
     assert interactable(sim, apple)
@@ -131,8 +131,8 @@ def test_two_breads_go_on_two_shelves(env):
     loaf-length apart in x or y, shelves ignored) found room for one: "no room"."""
     task, sim, _ = _start(env, "kitchen_2000_p0", 1430821507, task_type="pick_two_obj_and_place",
                           object_target="Bread", parent_target="Fridge")
-    assert sim.has_room("Fridge_0", [sim._thing_spec["Bread_0"].size,
-                                     sim._thing_spec["Bread_1"].size],
+    assert sim.has_room("Fridge_0", [sim.spec_of("Bread_0").size,
+                                     sim.spec_of("Bread_1").size],
                         exclude=("Bread_0", "Bread_1"))
     assert run_expert(env, task)["success"]
 
@@ -145,7 +145,7 @@ def test_two_candles_fit_in_a_small_bin(env):
     task, sim, _ = _start(env, "bathroom_2004_p0", 346396148,
                           task_type="pick_two_obj_and_place", object_target="Candle",
                           parent_target="GarbageCan")
-    sizes = [sim._thing_spec[c].size for c in ("Candle_0", "Candle_1")]
+    sizes = [sim.spec_of(c).size for c in ("Candle_0", "Candle_1")]
     assert sim.has_room("GarbageCan_0", sizes, exclude=("Candle_0", "Candle_1"))
     assert run_expert(env, task)["success"]
 
@@ -206,3 +206,30 @@ def test_two_slices_are_two_different_slices(env):
     slices = [p for p in picked if p.startswith("PotatoSliced")]
     assert len(slices) == 2 and slices[0] != slices[1]
     assert result["success"], result
+
+
+def test_what_the_expert_reads_from_the_simulator(env):
+    """The simulator's public view for the expert: the last observation (instances and
+    depth) and each thing's mask in it, the specs of things, which faucets fill a basin."""
+    from ecl_sim.camera import FAR
+    obs, _ = env.reset(seed=0, options={"scene": "bathroom_0001_p0"})
+    sim = env.sim
+    instance, depth = sim.last_view
+    assert np.array_equal(instance, obs["instance"])
+    assert np.array_equal(np.clip(depth, 0.0, FAR), obs["depth"])
+    idx = int(np.unique(instance[instance > 0])[0])
+    thing = sim.instance_ids[idx]
+    mask = sim.instance_mask(thing)
+    assert mask.dtype == bool and mask.any() and np.array_equal(mask, instance == idx)
+    assert sim.spec_of(thing).id == thing
+    basins = [f.id for f in sim.spec.fixtures if f.cls == "SinkBasin"]
+    faucets = sorted(f.id for f in sim.spec.fixtures if f.cls == "Faucet")
+    assert len(basins) == len(faucets) == 2
+    assert sorted(f for b in basins for f in sim.faucets_of(b)) == faucets  # one basin each
+
+    def gap(a: str, b: str) -> float:
+        pa, pb = sim.spec_of(a).pose, sim.spec_of(b).pose
+        return float(np.hypot(pa.x - pb.x, pa.y - pb.y))
+    for b in basins:
+        for f in sim.faucets_of(b):
+            assert gap(f, b) == min(gap(f, other) for other in basins)  # the nearest
