@@ -7,6 +7,8 @@ the next action. The variants differ only in their parts:
 
 * ``ecl`` -- self-supervised depth + learned concepts (``access="sensors"``);
 * ``ecl-depth`` -- depth trained with depth labels, concepts still self-supervised;
+* ``ecl-paper-recipe`` -- as ``ecl``, with concepts from the paper's recipe (frame-level
+  matching of program words to predicted proposals; no instance-id tracking);
 * ``ecl-oracle`` -- ground-truth depth and segmentation (``access="oracle"``).
 """
 

@@ -19,6 +19,7 @@ from tqdm import tqdm
 
 from ecl_agent import checkpoint
 from ecl_agent.concept_words import vocabulary
+from ecl_agent.proposals import descriptor_identity
 from ecl_agent.concepts import (
     CHECKPOINT,
     FEATURE_DIM,
@@ -309,19 +310,19 @@ def frame_horizon(traj_data: dict, frame: int) -> float:
 
 
 def cached_instances(data, split: str, proposals_dir, stride: int = 1,
-                     progress: bool = True, depth_dir=None) -> dict:
+                     progress: bool = True, depth_dir=None, encoder_dir=None) -> dict:
     """:func:`extract_instances`, cached under ``proposals_dir/feature_cache/`` keyed by
     the split's trajectories, the stride, the proposal checkpoint and (metric cues) the
     depth one; an extraction that was stopped resumes from its ``.partial.pt`` beside the
-    cache. A split that gained (or lost) trajectories gets a cache of its own."""
+    cache. A split that gained (or lost) trajectories gets a cache of its own.
+    ``encoder_dir``: the features come from that object encoder (and the key names it)."""
     from ecl_agent import metric_cues as mc
-    from ecl_agent.proposals import CHECKPOINT as PCK, ProposalModel
+    from ecl_agent.proposals import ProposalModel, checkpoint_key
     from ecl_sim import dataset as ds
-    ck = Path(proposals_dir) / f"{PCK}.pt"
     trajectories = hashlib.sha256("\n".join(
         Path(d).name for d in ds.trajectory_dirs(data, split)).encode()).hexdigest()
     parts = ["instances", str(Path(data).resolve()), split, stride,
-             ck.stat().st_mtime_ns, ck.stat().st_size, trajectories]
+             *checkpoint_key(proposals_dir, encoder_dir), trajectories]
     depth_model = None
     if depth_dir is not None:
         from ecl_agent.depth import CHECKPOINT as DCK, DepthModel
@@ -333,7 +334,8 @@ def cached_instances(data, split: str, proposals_dir, stride: int = 1,
     if path.exists():
         return checkpoint.load(path)["model"]
     partial = path.with_name(path.stem + ".partial.pt")
-    cache = extract_instances(data, split, ProposalModel.load(proposals_dir), stride, progress,
+    cache = extract_instances(data, split, ProposalModel.load(proposals_dir, encoder_dir),
+                              stride, progress,
                               depth_model=depth_model, partial=partial)
     checkpoint.save(path, {"model": cache})
     partial.unlink(missing_ok=True)
@@ -399,7 +401,7 @@ def train_propagated(data, out, *, proposals_dir, variant: str = "words", steps:
                      share_scenes: bool = False, scenes: list | None = None,
                      openings: bool = False, opened: dict | None = None,
                      openable: list | None = None, holdout_scenes: bool = False,
-                     checkpoint_every: int = 500, depth_dir=None) -> dict:
+                     checkpoint_every: int = 500, depth_dir=None, encoder_dir=None) -> dict:
     """Train the concept learner on instance-propagated interaction anchors (the
     ``--recipe propagated`` of the training CLI); writes ``out/concepts.pt`` in the same
     format as :func:`train_concepts` (loads with :class:`ConceptModel`).
@@ -423,7 +425,9 @@ def train_propagated(data, out, *, proposals_dir, variant: str = "words", steps:
       test time; always so with ``share_scenes``);
     * ``depth_dir``: a trained depth run; the features then carry metric cues from its
       predicted depth (:mod:`ecl_agent.metric_cues`), and so must they at inference
-      (``config["metric_cues"]``).
+      (``config["metric_cues"]``);
+    * ``encoder_dir``: features from that object encoder instead of the proposal
+      network's pooled maps (``config["descriptor"]`` names it; inference must match).
 
     Deterministic given ``seed``, and resumable: every ``checkpoint_every`` steps the
     checkpoint keeps the optimiser, schedule, sampling state and the current (pseudo-)
@@ -441,7 +445,8 @@ def train_propagated(data, out, *, proposals_dir, variant: str = "words", steps:
         want = {"recipe": "propagated", "variant": variant, "seed": seed,
                 "steps": steps + self_train * self_train_steps}
         same = all(pc.get(k) == v for k, v in want.items()) \
-            and bool(pc.get("metric_cues")) == (depth_dir is not None)
+            and bool(pc.get("metric_cues")) == (depth_dir is not None) \
+            and (pc.get("descriptor") or {"kind": "pooled"}) == descriptor_identity(encoder_dir)
         if same and int(prev["step"]) >= want["steps"]:
             return {"recipe": "propagated", "steps": want["steps"], "resumed_from": want["steps"],
                     "pairs": pc.get("pairs"), "calibration": pc.get("calibration", {}),
@@ -449,7 +454,7 @@ def train_propagated(data, out, *, proposals_dir, variant: str = "words", steps:
                     "checkpoint": str(out / f"{CHECKPOINT}.pt"), "seconds": 0.0}
     if cache is None:
         cache = cached_instances(data, split, proposals_dir, stride, progress,
-                                 depth_dir=depth_dir)
+                                 depth_dir=depth_dir, encoder_dir=encoder_dir)
     dirs = list(cache["dirs"])
     if anchors is None:
         anchors = {t: anchor_instances(d) for t, d in
@@ -513,6 +518,7 @@ def train_propagated(data, out, *, proposals_dir, variant: str = "words", steps:
               "holdout_scenes": holdout_scenes or share_scenes,
               "metric_cues": depth_dir is not None,
               "depth_dir": None if depth_dir is None else str(depth_dir),
+              "descriptor": descriptor_identity(encoder_dir),
               "objective": "ce", "word_counts": word_counts, "dim": dim,
               "anchored_instances": int(sum(len(v) for t, v in anchors.items()
                                             if t not in held_t))}

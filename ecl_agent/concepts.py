@@ -72,6 +72,7 @@ from tqdm import tqdm
 from ecl_agent import checkpoint
 from ecl_agent.concept_words import phrases, vocabulary
 from ecl_agent.matching import match_batch, match_costs
+from ecl_agent.proposals import descriptor_identity
 
 CHECKPOINT = "concepts"
 BEFORE, AFTER, HELD_STRIDE = 4, 2, 3
@@ -236,18 +237,20 @@ def extract_features(samples: list[dict], proposal_model, mode: str,
             "offsets": torch.tensor(offsets, dtype=torch.long)}
 
 
-def cached_features(samples, proposals_dir, mode: str, progress: bool = True) -> dict:
+def cached_features(samples, proposals_dir, mode: str, progress: bool = True,
+                    encoder_dir=None) -> dict:
     """:func:`extract_features`, cached under ``proposals_dir/feature_cache/`` keyed by the
-    samples, the mode and the proposal checkpoint (shared by every concept run)."""
-    from ecl_agent.proposals import CHECKPOINT as PCK, ProposalModel
-    ck = Path(proposals_dir) / f"{PCK}.pt"
-    key = hashlib.sha256(json.dumps([mode, ck.stat().st_mtime_ns, ck.stat().st_size,
+    samples, the mode and the proposal checkpoint (and the object encoder's, when
+    ``encoder_dir`` gives the features; shared by every concept run)."""
+    from ecl_agent.proposals import ProposalModel, checkpoint_key
+    key = hashlib.sha256(json.dumps([mode, *checkpoint_key(proposals_dir, encoder_dir),
                                      [(s["traj_dir"], s["frame"]) for s in samples]])
                          .encode()).hexdigest()[:16]
     path = Path(proposals_dir) / "feature_cache" / f"{mode}_{key}.pt"
     if path.exists():
         return checkpoint.load(path)["model"]
-    cache = extract_features(samples, ProposalModel.load(proposals_dir), mode, progress)
+    cache = extract_features(samples, ProposalModel.load(proposals_dir, encoder_dir), mode,
+                             progress)
     checkpoint.save(path, {"model": cache})
     return cache
 
@@ -521,8 +524,12 @@ def train_concepts(data, out, *, proposals_dir, variant: str = "words",
                    anchored: bool = False,
                    checkpoint_every: int = 250, language_model: str = "all-MiniLM-L6-v2",
                    split: str = "train", samples: list | None = None,
-                   cache: dict | None = None) -> dict:
+                   cache: dict | None = None, encoder_dir=None) -> dict:
     """Train (or resume) the concept learner; writes ``out/concepts.pt``.
+
+    ``encoder_dir``: features from that object encoder (:mod:`ecl_agent.object_encoder`)
+    instead of the proposal network's pooled maps; the checkpoint's ``descriptor`` says
+    which, and inference must use the same.
 
     ``proposals``: features of the network's proposals or of ground-truth instance
     masks. The first ``warmup`` fraction of the steps uses :func:`cooccurrence_mse`
@@ -559,7 +566,7 @@ def train_concepts(data, out, *, proposals_dir, variant: str = "words",
     word_index = {c: i for i, c in enumerate(classes)}
     samples = samples if samples is not None else collect_samples(data, split, classes)
     if cache is None:
-        cache = cached_features(samples, proposals_dir, proposals, progress)
+        cache = cached_features(samples, proposals_dir, proposals, progress, encoder_dir)
     pos = {id(s): i for i, s in enumerate(samples)}
     train_s, held_s = holdout_split(samples, holdout, seed)
     if not train_s:
@@ -589,6 +596,7 @@ def train_concepts(data, out, *, proposals_dir, variant: str = "words",
               "batch_size": batch_size, "lr": lr, "language_model": language_model,
               "temperature": TEMPERATURE, "warmup": warmup, "data": str(data), "split": split,
               "proposals_dir": str(proposals_dir), "samples": len(train_s), "dim": dim,
+              "descriptor": descriptor_identity(encoder_dir),
               "objective": objective, "prior": prior, "negatives": negatives,
               "curriculum": curriculum, "anchored": anchored, "holdout": holdout,
               "unit_output": unit,
@@ -600,6 +608,10 @@ def train_concepts(data, out, *, proposals_dir, variant: str = "words",
         if bool(prev.get("config", {}).get("unit_output")) != unit:
             raise ValueError(f"{out / CHECKPOINT}.pt: trained with unit_output="
                              f"{not unit}, cannot resume it as objective={objective!r}")
+        before = prev.get("config", {}).get("descriptor") or {"kind": "pooled"}
+        if before != config["descriptor"]:
+            raise ValueError(f"{out / CHECKPOINT}.pt: trained on {before['kind']} features, "
+                             f"cannot resume it on {config['descriptor']['kind']} ones")
         mlp.load_state_dict(prev["model"])
         if encoding is not None:
             encoding.load_state_dict(prev["encoding"])
@@ -789,6 +801,12 @@ class ConceptModel:
         """Whether this model was trained on features carrying metric cues (then so must
         its inputs be: :func:`ecl_agent.metric_cues.with_cues`)."""
         return bool(self.config.get("metric_cues"))
+
+    @property
+    def descriptor(self) -> dict:
+        """The proposal features this model was trained on
+        (:func:`ecl_agent.proposals.descriptor_identity`; older checkpoints: pooled)."""
+        return dict(self.config.get("descriptor") or {"kind": "pooled"})
 
     @classmethod
     def load(cls, run_dir, probability_mode: str | None = None) -> "ConceptModel":

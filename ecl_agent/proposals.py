@@ -8,7 +8,10 @@ for: masks follow the edges, and a flat surface split between two peaks is made 
 again; no learning, no classes); in oracle mode they
 are the ground-truth instance masks (still no classes) and only the features come from
 the network. Features = masked averages of the network's multi-scale maps + colour
-statistics + mask geometry, lifted to 1024-d by a fixed orthonormal matrix.
+statistics + mask geometry, lifted to 1024-d by a fixed orthonormal matrix ("pooled");
+or, with an object encoder (:mod:`ecl_agent.object_encoder`, ``load(...,
+encoder_dir=...)``), a crop of each mask at the frame's resolution through that encoder
+("encoder"). :func:`descriptor_identity` names which, for the concept model to check.
 
 :func:`train_proposals` learns the network from instance masks only (instance ids of the
 demonstration frames; id 0 = room shell = background; no class labels are read).
@@ -141,16 +144,25 @@ def snap_to_regions(labels: np.ndarray, regions: np.ndarray,
 class ProposalModel:
     """The trained proposal network with its inference settings."""
 
-    def __init__(self, net: pn.ProposalNet, config: dict | None = None):
+    def __init__(self, net: pn.ProposalNet, config: dict | None = None, encoder=None,
+                 descriptor: dict | None = None):
         self.net = net.eval()
         self.config = dict(config or {})
+        self.encoder = None if encoder is None else encoder.eval()
+        self.descriptor = descriptor or {"kind": "pooled"}
 
     @classmethod
-    def load(cls, run_dir) -> "ProposalModel":
+    def load(cls, run_dir, encoder_dir=None) -> "ProposalModel":
+        """The proposal network of ``run_dir``; its features come from the object encoder
+        of ``encoder_dir`` when given, else from the network's pooled maps."""
         ckpt = checkpoint.load(Path(run_dir) / f"{CHECKPOINT}.pt")
         net = pn.build_net()
         net.load_state_dict(ckpt["model"])
-        return cls(net, ckpt.get("config"))
+        encoder = None
+        if encoder_dir is not None:
+            from ecl_agent.object_encoder import load_encoder
+            encoder = load_encoder(encoder_dir)
+        return cls(net, ckpt.get("config"), encoder, descriptor_identity(encoder_dir))
 
     @torch.no_grad()
     def _forward(self, rgb: np.ndarray) -> tuple[dict, torch.Tensor]:
@@ -164,6 +176,14 @@ class ProposalModel:
                   rgb_grid: torch.Tensor) -> np.ndarray:
         desc = pn.pool_descriptors([f[0] for f in out["feats"]], labels, n, rgb_grid)
         return (desc @ self.net.lift).numpy().astype(np.float32)
+
+    def _describe(self, rgb: np.ndarray, masks: np.ndarray, out: dict,
+                  labels: torch.Tensor, rgb_grid: torch.Tensor) -> np.ndarray:
+        """Features of the final ``masks``: the encoder's, or pooled over ``labels``."""
+        if self.encoder is not None:
+            from ecl_agent.object_encoder import describe
+            return describe(self.encoder, rgb, masks)
+        return self._features(out, labels, len(masks), rgb_grid)
 
     @torch.no_grad()
     def __call__(self, rgb) -> Proposals:
@@ -193,18 +213,18 @@ class ProposalModel:
         fg_mean = (cells * fg).sum((1, 2)) / cells.sum((1, 2)).clamp_min(1e-6)
         pk = peaks[ids].long()
         scores = (heat[pk[:, 1], pk[:, 0]] * fg_mean).numpy().astype(np.float32)
-        features = self._features(out, labels, n, rgb_grid)
         lab = labels.numpy().astype(np.int32)
         if work != (h, w):
             lab = cv2.resize(lab, (w, h), interpolation=cv2.INTER_NEAREST)
         masks = lab[None] == np.arange(1, n + 1, dtype=np.int32)[:, None, None]
+        features = self._describe(rgb, masks, out, labels, rgb_grid)
         return Proposals(masks, scores, features)
 
     predict = propose = __call__
 
     @torch.no_grad()
     def oracle(self, rgb, instance) -> Proposals:
-        """Ground-truth instance masks (ids > 0, no classes) with the network's features."""
+        """Ground-truth instance masks (ids > 0, no classes) with this model's features."""
         rgb = check_rgb(rgb)
         instance = np.asarray(instance)
         if instance.shape != rgb.shape[:2]:
@@ -215,11 +235,53 @@ class ProposalModel:
             ids = ids[1:]
         else:
             labels = labels + 1                                  # no background pixels
-        out, rgb_grid = self._forward(rgb)
+        out, rgb_grid = self._forward(rgb) if self.encoder is None else (None, None)
         n = len(ids)
         masks = instance[None] == ids[:, None, None]
-        features = self._features(out, torch.from_numpy(labels.astype(np.int64)), n, rgb_grid)
+        features = self._describe(rgb, masks, out, torch.from_numpy(labels.astype(np.int64)),
+                                  rgb_grid)
         return Proposals(masks, np.ones(n, np.float32), features)
+
+
+def descriptor_identity(encoder_dir=None) -> dict:
+    """Which descriptor a proposal model's features are: ``{"kind": "pooled"}``, or
+    ``{"kind": "encoder", "sha256": ...}`` of the object encoder's checkpoint. A concept
+    model stores it and is refused features of another descriptor."""
+    if encoder_dir is None:
+        return {"kind": "pooled"}
+    from ecl_agent.object_encoder import CHECKPOINT as ECK
+    from ecl_sim.dataset import sha256_file
+    path = Path(encoder_dir) / f"{ECK}.pt"
+    if not path.exists():
+        raise FileNotFoundError(f"{encoder_dir}: no object encoder ({ECK}.pt) there")
+    return {"kind": "encoder", "sha256": sha256_file(path)}
+
+
+def load_for(descriptor: dict, proposals_dir, encoder_dir=None) -> "ProposalModel":
+    """The proposal model whose features are ``descriptor`` (a concept model's): the
+    pooled network alone, or with the object encoder of ``encoder_dir``, which must be
+    the very encoder the concept model was trained on."""
+    if descriptor.get("kind", "pooled") == "pooled":
+        return ProposalModel.load(proposals_dir)
+    if encoder_dir is None or not Path(encoder_dir).is_dir():
+        raise FileNotFoundError(f"the concept model was trained on object-encoder features; "
+                                f"no encoder directory {encoder_dir}")
+    have = descriptor_identity(encoder_dir)
+    if have != descriptor:
+        raise ValueError(f"{encoder_dir}: object encoder {have.get('sha256', '')[:12]} is not "
+                         f"the one the concept model was trained on "
+                         f"({descriptor.get('sha256', '')[:12]}); retrain the concepts")
+    return ProposalModel.load(proposals_dir, encoder_dir)
+
+
+def checkpoint_key(proposals_dir, encoder_dir=None) -> list:
+    """What a feature cache of a proposal model is keyed by: its checkpoint file and
+    (when features come from one) the object encoder's."""
+    ck = Path(proposals_dir) / f"{CHECKPOINT}.pt"
+    key = [ck.stat().st_mtime_ns, ck.stat().st_size]
+    if encoder_dir is not None:
+        key.append(descriptor_identity(encoder_dir)["sha256"])
+    return key
 
 
 # --------------------------------------------------------------------------------------

@@ -2,7 +2,9 @@
 
 A models directory holds one sub-directory per trained module, as ``ecl train all``
 writes it: ``parser/``, ``depth/`` (self-supervised), ``depth_supervised/``,
-``proposals/``, ``concepts/`` and ``prior/`` (the semantic search prior and the
+``proposals/``, ``encoder/`` (the object encoder, when the concepts were trained on its
+features), ``concepts/`` (the propagated recipe), ``concepts_paper/`` (the paper's
+recipe, for ``ecl-paper-recipe``) and ``prior/`` (the semantic search prior and the
 container prior).
 """
 
@@ -10,9 +12,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-AGENTS: tuple[str, ...] = ("ecl", "ecl-depth", "ecl-oracle", "expert", "noop", "random")
+AGENTS: tuple[str, ...] = ("ecl", "ecl-depth", "ecl-paper-recipe", "ecl-oracle", "expert",
+                           "noop", "random")
 NO_MODELS: tuple[str, ...] = ("expert", "noop", "random")  # agents that load nothing
-DEPTH_DIR = {"ecl": "depth", "ecl-depth": "depth_supervised"}
+DEPTH_DIR = {"ecl": "depth", "ecl-depth": "depth_supervised", "ecl-paper-recipe": "depth"}
+# ecl and ecl-depth: the propagated recipe (instance-id tracking, instance-mask
+# features); ecl-paper-recipe: the paper's frame-level matching on predicted proposals
+CONCEPTS_DIR = {"ecl": "concepts", "ecl-depth": "concepts", "ecl-paper-recipe": "concepts_paper"}
+ENCODER_DIR = "encoder"  # the object encoder, when the concepts were trained on its features
 
 
 def _need(models: Path, sub: str) -> Path:
@@ -44,10 +51,17 @@ def load_perception(name: str, models: Path):
         return OraclePerception()
     from ecl_agent.concepts import ConceptModel
     from ecl_agent.depth import DepthModel
-    from ecl_agent.proposals import ProposalModel
+    concepts = ConceptModel.load(_need(models, CONCEPTS_DIR[name]))
     return LearnedPerception(DepthModel.load(_need(models, DEPTH_DIR[name])),
-                             ProposalModel.load(_need(models, "proposals")),
-                             ConceptModel.load(_need(models, "concepts")))
+                             load_proposals(models, concepts), concepts)
+
+
+def load_proposals(models: Path, concepts):
+    """The proposal model of ``models`` describing proposals as ``concepts`` was trained
+    on: with ``models/encoder`` when its features came from the object encoder."""
+    from ecl_agent.proposals import load_for
+    return load_for(concepts.descriptor, _need(Path(models), "proposals"),
+                    Path(models) / ENCODER_DIR)
 
 
 def require_models(name: str, models: str | Path | None) -> None:
@@ -61,7 +75,7 @@ def require_models(name: str, models: str | Path | None) -> None:
         raise ValueError(f"agent {name!r} needs --models DIR (trained modules)")
     _need(Path(models), "parser")
     if name != "ecl-oracle":
-        for sub in (DEPTH_DIR[name], "proposals", "concepts"):
+        for sub in (DEPTH_DIR[name], "proposals", CONCEPTS_DIR[name]):
             _need(Path(models), sub)
 
 
@@ -71,9 +85,9 @@ def model_dirs(name: str, models: str | Path | None) -> dict[str, Path]:
     if name in NO_MODELS:
         return {}
     subs = ["parser"] + ([] if name == "ecl-oracle" else [DEPTH_DIR[name], "proposals",
-                                                         "concepts"])
-    if (Path(models) / "prior").is_dir():
-        subs.append("prior")
+                                                         CONCEPTS_DIR[name]])
+    optional = ["prior"] if name == "ecl-oracle" else [ENCODER_DIR, "prior"]
+    subs += [sub for sub in optional if (Path(models) / sub).is_dir()]
     return {sub: Path(models) / sub for sub in subs}
 
 

@@ -137,8 +137,15 @@ def failed_runs_list(results: dict, split: str) -> str:
     return "\n".join(lines) + ("\n" if lines else "")
 
 
+# short axis labels of the task types (ALFRED's names overlap under a bar chart)
+TASK_LABELS = {"pick_and_place_simple": "pick & place", "pick_two_obj_and_place": "two objects",
+               "look_at_obj_in_light": "look in light", "pick_clean_then_place_in_recep": "clean",
+               "pick_heat_then_place_in_recep": "heat", "pick_cool_then_place_in_recep": "cool",
+               "pick_and_place_with_movable_recep": "movable recep."}
+
+
 def plot(results: dict, out_dir: Path) -> list[Path]:
-    """Bar charts: SR per task type and error modes, one PNG per split."""
+    """Bar charts: SR per task type (0-100 %) and error modes, one PNG per split."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -160,10 +167,13 @@ def plot(results: dict, out_dir: Path) -> list[Path]:
             ax2.bar(np.arange(len(ERROR_MODES)) + k * width,
                     [modes.get(m, 0) for m in ERROR_MODES], width, label=a)
         ax1.set_xticks(x + width * (len(agents) - 1) / 2,
-                       [t.replace("_", "\n", 2) for t in TASK_TYPES], fontsize=6)
+                       [TASK_LABELS.get(t, t) for t in TASK_TYPES], fontsize=8, rotation=30,
+                       ha="right")
+        ax1.set_ylim(0, 100)
         ax1.set_ylabel("SR (%)")
         ax1.set_title(f"{split}: success by task type")
-        ax2.set_xticks(np.arange(len(ERROR_MODES)) + width * (len(agents) - 1) / 2, ERROR_MODES)
+        ax2.set_xticks(np.arange(len(ERROR_MODES)) + width * (len(agents) - 1) / 2, ERROR_MODES,
+                       fontsize=8, rotation=30, ha="right")
         ax2.set_ylabel("failed episodes")
         ax2.set_title(f"{split}: error modes")
         ax1.legend(fontsize=7)

@@ -53,7 +53,7 @@ def grounding_metrics(models: Path, args, out: Path, notes: list) -> dict:
         notes.append(f"{concepts}: no concept model; grounding metrics null")
         return {}
     from ecl_agent.concepts import ConceptModel
-    from ecl_agent.proposals import ProposalModel
+    from ecl_agent.registry import load_proposals
     cm = ConceptModel.load(concepts, probability_mode=getattr(args, "probabilities", None))
     learnable = learnable_classes(cm, args.data, notes)
     depth_model = None
@@ -61,7 +61,7 @@ def grounding_metrics(models: Path, args, out: Path, notes: list) -> dict:
         from ecl_agent.depth import DepthModel
         depth_model = DepthModel.load(models / "depth")
     results = ge.evaluate_grounding(
-        args.data, args.split, ProposalModel.load(models / "proposals"),
+        args.data, args.split, load_proposals(models, cm),
         cm, max_frames=args.max_frames,
         min_area=args.min_area if args.min_area is not None else ge.MIN_AREA,
         progress=not args.json, learnable=learnable, depth_model=depth_model)

@@ -23,21 +23,26 @@ from tools.commands import add_command
 # proposals 55 % grounding against 59 %), the parser 1500 (exact match on generated
 # phrasings 91.2 % against 88.6 % at 450), concepts at the command's default (2000
 # steps measured 53.6 % grounding against 55.8 %).
+# The object encoder (crops, contrast between views) gives every concept recipe its
+# features; the paper's recipe (concepts_paper, agent ecl-paper-recipe) trains beside the
+# propagated one at the paper budget only.
 DEMO_STEPS = {"parser": 300, "depth": 400, "depth_supervised": 300, "proposals": 800,
-              "concepts": 500}
+              "encoder": 300, "concepts": 500}
 PAPER_STEPS = {"parser": 1500, "depth": 6000, "depth_supervised": 6000, "proposals": 6000,
-               "concepts": 500}
+               "encoder": 1500, "concepts": 500, "concepts_paper": 1500}
 BUDGETS = {"demo": DEMO_STEPS, "paper": PAPER_STEPS}
 
 
 def _modules() -> dict:
     """name -> (help, add_arguments, run) of every trainable module."""
-    from tools import parse_cmd, train_depth, train_perception
+    from tools import parse_cmd, train_depth, train_encoder, train_perception
     return {
         "depth": ("monocular depth with uncertainty (self-supervised; --supervised for the "
                   "depth-label variant)", train_depth.add_arguments, train_depth.run),
         "proposals": ("class-agnostic proposals (instance masks only)",
                       train_perception.add_proposals_arguments, train_perception.run_proposals),
+        "encoder": ("the object encoder (crops of instance views, no class labels)",
+                    train_encoder.add_arguments, train_encoder.run),
         "concepts": ("the concept learner (words <-> proposals)",
                      train_perception.add_concepts_arguments, train_perception.run_concepts),
         "parser": ("instruction -> task type and arguments", parse_cmd.add_train_arguments,
@@ -93,28 +98,38 @@ def run_prior(args) -> dict:
 
 def _plan(data: Path, out: Path, steps: dict) -> list[tuple[str, str, list[str], tuple]]:
     """(name in the summary, module, argv, the names it waits for), in priority order."""
-    return [
+    plan = [
         # depth is evaluated by `ecl evaluate-perception`, not here: the data may hold
         # only the train split
         ("depth", "depth", ["--data", str(data), "--out", str(out / "depth"), "--no-eval",
                             "--steps", str(steps["depth"])], ()),
         ("proposals", "proposals", ["--data", str(data), "--out", str(out / "proposals"),
                                     "--steps", str(steps["proposals"])], ()),
+        ("encoder", "encoder", ["--data", str(data), "--out", str(out / "encoder"),
+                                "--steps", str(steps["encoder"])], ()),
         # the best-measured recipe (ecl_agent.concept_propagation), with metric cues from
         # the self-supervised depth just trained; `ecl train concepts` alone keeps the
         # paper's recipe as its default
         ("concepts", "concepts", ["--recipe", "propagated", "--data", str(data),
                                   "--out", str(out / "concepts"),
                                   "--proposals-dir", str(out / "proposals"),
+                                  "--encoder-dir", str(out / "encoder"),
                                   "--depth-dir", str(out / "depth"),
-                                  "--steps", str(steps["concepts"])], ("depth", "proposals")),
+                                  "--steps", str(steps["concepts"])],
+         ("depth", "proposals", "encoder")),
         ("prior", "prior", ["--data", str(data), "--models", str(out), "--trajectories", "30"],
-         ("depth", "proposals", "concepts")),
+         ("depth", "proposals", "encoder", "concepts")),
         ("depth_supervised", "depth", ["--data", str(data), "--out", str(out / "depth_supervised"),
                                        "--supervised", "--no-eval",
                                        "--steps", str(steps["depth_supervised"])], ()),
         ("parser", "parser", ["--out", str(out / "parser"), "--steps", str(steps["parser"])], ()),
     ]
+    if "concepts_paper" in steps:
+        plan.append(("concepts_paper", "concepts", [
+            "--recipe", "paper", "--data", str(data), "--out", str(out / "concepts_paper"),
+            "--proposals-dir", str(out / "proposals"), "--encoder-dir", str(out / "encoder"),
+            "--steps", str(steps["concepts_paper"])], ("proposals", "encoder")))
+    return plan
 
 
 def budget_steps(budget: str, scale: float) -> dict[str, int]:

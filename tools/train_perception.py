@@ -110,6 +110,9 @@ def add_concepts_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParse
     g.add_argument("--depth-dir", default=None,
                    help="trained depth run: features carry metric cues (size, height) from "
                         "its predicted depth; the agent must then use that depth too")
+    p.add_argument("--encoder-dir", default=None,
+                   help="trained object encoder run: proposal features come from it "
+                        "(the agent then loads MODELS/encoder too)")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     _add_seed_and_progress(p, "random seed")
     return p
@@ -135,7 +138,7 @@ def run_propagated(args) -> dict:
         self_train_threshold=pick("self_train_threshold"),
         language_model=args.language_model, openings=pick("openings"),
         share_scenes=args.share_scenes, holdout_scenes=pick("holdout_scenes"),
-        depth_dir=args.depth_dir)
+        depth_dir=args.depth_dir, encoder_dir=args.encoder_dir)
 
 
 def run_concepts(args) -> dict:
@@ -154,7 +157,8 @@ def run_concepts(args) -> dict:
     if args.anchored:
         from ecl_agent.proposals import ProposalModel
         samples = cc.collect_samples(args.data, "train")
-        cc.attach_anchors(samples, ProposalModel.load(args.proposals_dir), args.proposals,
+        cc.attach_anchors(samples, ProposalModel.load(args.proposals_dir, args.encoder_dir),
+                          args.proposals,
                           progress=not args.no_progress)
     return cc.train_concepts(args.data, args.out, proposals_dir=args.proposals_dir,
                              variant=args.variant, proposals=args.proposals, steps=args.steps,
@@ -163,7 +167,8 @@ def run_concepts(args) -> dict:
                              warmup=args.warmup, objective=args.objective, prior=args.prior,
                              negatives=args.negatives, curriculum=args.curriculum,
                              holdout=args.holdout, batch_size=args.batch_size,
-                             anchored=args.anchored, samples=samples)
+                             anchored=args.anchored, samples=samples,
+                             encoder_dir=args.encoder_dir)
 
 
 def main(argv=None) -> int:

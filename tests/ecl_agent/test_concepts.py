@@ -533,7 +533,7 @@ def test_instance_cache_is_not_reused_for_a_split_that_grew(tmp_path, monkeypatc
     props.mkdir()
     (props / f"{pr.CHECKPOINT}.pt").write_bytes(b"weights")
     models = []
-    monkeypatch.setattr(pr.ProposalModel, "load", lambda d: models.append(_Oracle()) or models[-1])
+    monkeypatch.setattr(pr.ProposalModel, "load", lambda d, encoder_dir=None: models.append(_Oracle()) or models[-1])
     write_split(data, split="train", n_traj=3, n_frames=2)
     first = cp.cached_instances(data, "train", props, progress=False)
     again = cp.cached_instances(data, "train", props, progress=False)

@@ -36,3 +36,21 @@ def test_the_map_obstacle_rule_follows_the_sigma_its_depth_feeds():
     head = SimpleNamespace(depth_model=SimpleNamespace(sigma="head"))
     assert floor_ratio(scales) == SCALES_FLOOR_RATIO < 1.0
     assert floor_ratio(head) == floor_ratio(OraclePerception()) == MapConfig.floor_ratio == 1.0
+
+
+def test_the_paper_recipe_agent_loads_its_own_concepts_and_the_encoder_is_cited(tmp_path):
+    """ecl-paper-recipe reads concepts_paper/, ecl reads concepts/; an object encoder in
+    the models directory is one of the learned agents' modules (provenance names it)."""
+    from ecl_agent.registry import model_dirs
+    for sub in ("parser", "depth", "proposals", "concepts"):
+        (tmp_path / sub).mkdir()
+    require_models("ecl", tmp_path)
+    with pytest.raises(FileNotFoundError, match="concepts_paper: missing"):
+        require_models("ecl-paper-recipe", tmp_path)
+    (tmp_path / "concepts_paper").mkdir()
+    (tmp_path / "encoder").mkdir()
+    assert set(model_dirs("ecl-paper-recipe", tmp_path)) == {
+        "parser", "depth", "proposals", "concepts_paper", "encoder"}
+    assert set(model_dirs("ecl", tmp_path)) == {"parser", "depth", "proposals", "concepts",
+                                               "encoder"}
+    assert set(model_dirs("ecl-oracle", tmp_path)) == {"parser"}

@@ -74,9 +74,12 @@ def test_train_all_waits_concepts_and_prior_for_the_models_they_read():
     from tools.train import _plan, budget_steps
     plan = {name: after for name, _, _, after in _plan(Path("D"), Path("O"),
                                                         budget_steps("demo", 1.0))}
-    assert set(plan) == {"parser", "depth", "depth_supervised", "proposals", "concepts",
-                         "prior"}
-    assert set(plan["concepts"]) == {"depth", "proposals"}
-    assert {"depth", "proposals", "concepts"} <= set(plan["prior"])
+    assert set(plan) == {"parser", "depth", "depth_supervised", "proposals", "encoder",
+                         "concepts", "prior"}
+    assert set(plan["concepts"]) == {"depth", "proposals", "encoder"}
+    assert {"depth", "proposals", "encoder", "concepts"} <= set(plan["prior"])
     assert budget_steps("paper", 1.0)["proposals"] == 6000
+    paper = {name: after for name, _, _, after in _plan(Path("D"), Path("O"),
+                                                         budget_steps("paper", 1.0))}
+    assert set(paper["concepts_paper"]) == {"proposals", "encoder"}  # the paper's recipe
     assert budget_steps("demo", 0.5)["depth"] == 200

@@ -1,0 +1,41 @@
+"""``ecl train encoder``: the object encoder (crops of instance views, contrast between
+views of one instance; no class labels). Every flag is a field of
+:class:`ecl_agent.object_encoder.EncoderConfig`, with its default stated there once.
+
+    ecl train encoder --data runs/data --out runs/models/encoder [--steps 1500]
+"""
+
+from __future__ import annotations
+
+from dataclasses import fields
+
+from ecl_agent.object_encoder import EncoderConfig
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--data", required=True, help="dataset root (holds the train split)")
+    p.add_argument("--out", required=True, help="run directory (encoder.pt; resumes)")
+    defaults = EncoderConfig()
+    for f in fields(EncoderConfig):
+        value = getattr(defaults, f.name)
+        flag = "--" + f.name.replace("_", "-")
+        help_ = f.metadata.get("help", "")
+        if isinstance(value, tuple):
+            p.add_argument(flag, type=int, nargs="+", default=list(value),
+                           help=f"{help_} (default {' '.join(map(str, value))})")
+        else:
+            p.add_argument(flag, type=type(value), default=value,
+                           help=f"{help_} (default {value})")
+    p.add_argument("--threads", type=int, default=2, help="torch threads")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def config_of(args) -> EncoderConfig:
+    return EncoderConfig.from_dict({f.name: getattr(args, f.name) for f in fields(EncoderConfig)})
+
+
+def run(args) -> dict:
+    import torch
+    from ecl_agent.object_encoder import train_encoder
+    torch.set_num_threads(max(1, args.threads))
+    return train_encoder(args.data, args.out, config_of(args), progress=not args.no_progress)
