@@ -52,6 +52,7 @@ from ecl_sim.catalog import CATALOG
 from ecl_sim.language_rooms import ROOM_WORDS, Room, relation_classes, room_from
 from ecl_sim.programs import ACTIONS
 from ecl_sim.splits import SEEN_SPLITS, SPLITS, UNSEEN_SPLITS  # noqa: F401 (public)
+from ecl_sim.task_types import CLASS_PARAMS, GoalLanguage, names, task_type
 from ecl_sim.tasks import TASK_TYPES
 
 TYPO_RATE = 0.025     # fraction of sentences that get one character-level typo
@@ -319,9 +320,6 @@ _STATE_ADJ: dict[str, tuple[str, ...]] = {
     "cool": ("cold", "chilled", "cooled", "cool", "frozen", "ice cold"),
 }
 _UNSEEN_ADJ = {"clean": ("cleansed",), "heat": ("reheated",), "cool": ("refrigerated",)}
-_STATE_OF = {"pick_clean_then_place_in_recep": "clean", "pick_heat_then_place_in_recep": "heat",
-             "pick_cool_then_place_in_recep": "cool"}
-
 _PARTICIPLES = {"put": "put", "set": "set", "cut": "cut", "take": "taken", "get": "gotten",
                 "leave": "left", "lay": "laid", "bring": "brought", "throw": "thrown",
                 "shut": "shut", "hold": "held", "keep": "kept", "drop": "dropped",
@@ -360,109 +358,10 @@ def _inflect(verb: str, form: str) -> str:
 
 # --------------------------------------------------------------------------------------
 # Templates. Slots in braces are filled by _Realiser; a leading verb slot can be inflected
-# ("{put}" -> "{put_ing}") to make gerund forms. Families group task types that share
-# goal wording; "unseen" entries are the unseen-only templates.
+# ("{put}" -> "{put_ing}") to make gerund forms. Each task type's goal templates live with
+# it (ecl_sim.task_types, GoalLanguage); below are the shapes' wrappers, the clauses of
+# composed goals and the step templates. "unseen" entries are the unseen-only templates.
 # --------------------------------------------------------------------------------------
-
-_FAMILY = {
-    "pick_and_place_simple": "place", "pick_two_obj_and_place": "place",
-    "pick_clean_then_place_in_recep": "state", "pick_heat_then_place_in_recep": "state",
-    "pick_cool_then_place_in_recep": "state", "look_at_obj_in_light": "look",
-    "pick_and_place_with_movable_recep": "movable",
-}
-
-_PLACE_IMPERATIVE = (
-    "{put} {a_st_obj} {prep} {the_recep}",
-    "{put} {the_st_obj} {prep} {the_recep}",
-    "{put} {a_st_obj} {prep} {a_recep}",
-    "{move} {the_st_obj} to {the_recep}",
-    "{move} {a_st_obj} {src} to {the_recep}",
-    "{put} {the_st_obj} {src} {prep} {the_recep}",
-    "{move} {the_st_obj} {src} to {the_recep}",
-    "{pick} {the_st_obj} {src} and {put} {it} {prep} {the_recep}",
-)
-_PLACE_TERSE = ("{st_obj} {at} {recep}", "{st_obj} to {recep}", "{a_st_obj} {at} {the_recep}",
-                "{st_obj} {at} the {recep}", "{move} {st_obj} {src_bare} to {recep}",
-                "{st_obj} {src_bare} to the {recep}")
-_PLACE_GOAL_FIRST = (
-    "{the_st_obj} should end up {at} {the_recep}",
-    "{a_st_obj} go{es} {at} {the_recep}",
-    "{the_st_obj} belong{s} {at} {the_recep}",
-    "{the_st_obj} need{s} to be {put_pp} {prep} {the_recep}",
-    "{the_recep} should have {a_st_obj} {in_it}",
-)
-_PLACE_I_WANT = ("I need {a_st_obj} {at} {the_recep}", "I want {a_st_obj} {at} {the_recep}",
-                 "I'd like {a_st_obj} {at} {the_recep}", "we need {a_st_obj} {at} {the_recep}")
-
-_GOAL_TEMPLATES: dict[str, dict[str, tuple[str, ...]]] = {
-    "place": {
-        "imperative": _PLACE_IMPERATIVE,
-        "terse": _PLACE_TERSE,
-        "goal_first": _PLACE_GOAL_FIRST,
-        "i_want": _PLACE_I_WANT,
-        "sequence": ("{pick} {the_obj} {src} before {put_ing} {it} {prep} {the_recep}",),
-        "unseen_goal_first": ("{the_st_obj} {is} supposed to end up {at} {the_recep}",),
-    },
-    "state": {
-        "imperative": _PLACE_IMPERATIVE,
-        "terse": _PLACE_TERSE,
-        "goal_first": _PLACE_GOAL_FIRST + (
-            "{the_obj} should end up {st_adj} {at} {the_recep}",
-            "{the_obj} need{s} to be {st_verb_pp} and then {put_pp} {prep} {the_recep}",
-            "{the_obj} should be {st_adj} and {at} {the_recep}",
-        ),
-        "i_want": _PLACE_I_WANT + (
-            "I want {the_obj} {st_verb_pp} and {put_pp} {prep} {the_recep}",),
-        "sequence": (
-            "{put} {the_obj} {prep} {the_recep} after {st_verb_ing} {it}",
-            "{put} {the_obj} {prep} {the_recep}, but {st_verb} {it} first",
-            "{st_verb} {the_obj} {st_where} before {put_ing} {it} {prep} {the_recep}",
-            "{put} {the_obj} {prep} {the_recep} once {it} {is} {st_adj}",
-        ),
-        "unseen_goal_first": ("{the_obj} {is} supposed to end up {st_adj} {at} {the_recep}",),
-    },
-    "look": {
-        "imperative": (
-            "{look} {the_obj} {light}", "{look} {a_obj} {light}",
-            "{hold} {the_obj} {light}", "hold {the_obj} up to {the_lamp}",
-            "{look} {the_obj} with {the_lamp} on", "use {the_lamp} to {look} {the_obj}",
-        ),
-        "terse": ("{obj} {light}", "{obj} under {lamp}", "{lamp} on, {obj} in hand",
-                  "{a_obj} {light}"),
-        "goal_first": ("{the_obj} should be {look_pp} {light}",
-                       "{the_obj} need{s} to be {look_pp} {light}",
-                       "{the_lamp} should be on while {the_obj} {is} {look_pp}"),
-        "i_want": ("I want to {look} {the_obj} {light}", "I'd like a look at {the_obj} {light}",
-                   "I need to see {the_obj} {light}"),
-        "sequence": ("{turn_on} {the_lamp} while {hold_ing} {the_obj}",
-                     "{turn_on} {the_lamp} to {look} {the_obj}",
-                     "{look} {the_obj} after {turn_on_ing} {the_lamp}",
-                     "{hold} {the_obj} and {turn_on} {the_lamp}"),
-        "unseen_goal_first": ("{the_obj} {is} supposed to be {look_pp} {light}",),
-    },
-    "movable": {
-        "imperative": (
-            "{put} {a_mrecep} {with_obj} {prep} {the_recep}",
-            "{move} {a_mrecep} {with_obj} to {the_recep}",
-            "{put} {a_obj} {mprep} {a_mrecep} {prep} {the_recep}",
-            "{move} {the_obj} {mprep} {the_mrecep} to {the_recep}",
-            "{put} {the_obj} and {the_mrecep} {prep} {the_recep}",
-            "{put} {the_mrecep} and {the_obj} {prep} {the_recep}",
-        ),
-        "terse": ("{obj} {mprep} {mrecep} {at} {recep}", "{mrecep} with {obj} to {recep}",
-                  "{mrecep} of {objs} {at} {the_recep}", "{a_mrecep} {with_obj} {at} {the_recep}"),
-        "goal_first": ("{the_mrecep} with {the_obj} {in_it_m} should end up {at} {the_recep}",
-                       "{a_mrecep} {with_obj} go{es_m} {at} {the_recep}",
-                       "{the_obj} should go in {a_mrecep} {at} {the_recep}"),
-        "i_want": ("I need {a_mrecep} {with_obj} {at} {the_recep}",
-                   "I want {a_mrecep} {with_obj} {at} {the_recep}",
-                   "I'd like {a_mrecep} {with_obj} {at} {the_recep}"),
-        "sequence": ("{put} {the_mrecep} {prep} {the_recep} after {put_ing} {a_obj} {mprep} it",
-                     "{put} {a_obj} {mprep} {the_mrecep} before {move_ing} it to {the_recep}"),
-        "unseen_goal_first": ("{the_mrecep} with {the_obj} {in_it_m} is supposed to end up "
-                              "{at} {the_recep}",),
-    },
-}
 
 # Wrappers that turn an imperative core (lower case, no punctuation) into another shape.
 _POLITE = ("please {core}", "{core}, please", "could you please {core}?", "can you {core}?",
@@ -609,11 +508,12 @@ class _Task:
 
     @property
     def two(self) -> bool:
-        return self.task_type == "pick_two_obj_and_place"
+        return task_type(self.task_type).objects > 1
 
     @property
     def state(self) -> str | None:
-        return _STATE_OF.get(self.task_type)
+        change = task_type(self.task_type).state_change
+        return change.word if change else None
 
 
 def _parse_task(task: dict) -> _Task:
@@ -633,9 +533,7 @@ def _parse_task(task: dict) -> _Task:
         if not CATALOG[obj].sliceable:
             raise ValueError(f"object_sliced: {obj} cannot be sliced")
         whole, obj = obj, CATALOG[obj].slices_into
-    roles = {"parent_target": tt != "look_at_obj_in_light",
-             "mrecep_target": tt == "pick_and_place_with_movable_recep",
-             "toggle_target": tt == "look_at_obj_in_light"}
+    roles = {f: f in task_type(tt).required_params for f in CLASS_PARAMS}
     values = {}
     for field, required in roles.items():
         v = task.get(field)
@@ -985,7 +883,7 @@ class _Realiser:
         return t
 
     def _goal(self) -> tuple[str, str]:
-        table = _GOAL_TEMPLATES[_FAMILY[self.task.task_type]]
+        table = self.wording().templates
         shape = _weighted(self.rng, _GOAL_SHAPES)
         held_out = self.unseen and self.rng.random() < _UNSEEN_TEMPLATE_RATE
         if shape == "sequence":
@@ -1008,15 +906,20 @@ class _Realiser:
             return wrapper.format(core_ing=self.fill(_first_verb_ing(core))), shape
         return wrapper.format(core=self.fill(core)), shape
 
+    def wording(self) -> GoalLanguage:
+        """The goal wording of the task type as said (:mod:`ecl_sim.task_types`)."""
+        return task_type(self.task.task_type).language
+
     def core_template(self) -> str:
         """An imperative template for the goal (garbage and storage verbs where they fit)."""
-        family = _FAMILY[self.task.task_type]
-        options = _GOAL_TEMPLATES[family]["imperative"]
-        if family in ("place", "state") and self.task.parent == "GarbageCan":
+        wording = self.wording()
+        options = wording.templates["imperative"]
+        own_verbs = wording.receptacle_verbs
+        if own_verbs and self.task.parent == "GarbageCan":
             options = options + ("{throw} {the_st_obj}", "{toss} {the_st_obj} {prep} {the_recep}")
-        elif family in ("place", "state") and self.task.parent in ("Fridge", "Cabinet", "Drawer"):
+        elif own_verbs and self.task.parent in ("Fridge", "Cabinet", "Drawer"):
             options = options + ("{store} {the_st_obj} {prep} {the_recep}",)
-        elif family in ("place", "state") and self.task.parent in _HOLDERS:
+        elif own_verbs and self.task.parent in _HOLDERS:
             options = options + ("hang {the_st_obj} {prep} {the_recep}",
                                  "hang {the_st_obj} up {prep} {the_recep}")
         return _pick(self.rng, options)
@@ -1033,16 +936,7 @@ class _Realiser:
         steps: list[str] = []
         if t.whole and not t.two and rng.random() < 0.6:
             steps.append("slice")
-        if t.task_type == "look_at_obj_in_light":
-            steps += ["pick", "lamp"] if rng.random() < 0.6 else ["lamp", "look"]
-        elif t.task_type == "pick_and_place_with_movable_recep":
-            steps += ["mput", "mmove"]
-        else:
-            if not t.state or rng.random() < 0.3:
-                steps.append("pick")
-            if t.state:
-                steps.append("state")
-            steps.append("put")
+        steps += self.wording().clauses(rng)
         out, mentioned = [], False
         for step in steps:
             template = _pick(rng, _CLAUSES[step])
@@ -1288,6 +1182,11 @@ def _unseen_only_terms() -> tuple[str, ...]:
 UNSEEN_ONLY_TERMS = _unseen_only_terms()
 
 
+def _goal_templates() -> list:
+    """Each registered task type's goal templates (:mod:`ecl_sim.task_types`)."""
+    return [task_type(n).language.templates for n in names()]
+
+
 def _seen_text() -> str:
     """Every literal a seen split can produce, one per line (for the pool check)."""
     parts = [p for c in CATALOG for p in _noun_table(c)[0]]
@@ -1295,8 +1194,9 @@ def _seen_text() -> str:
     parts += [v for vs in _VERBS.values() for v in vs]
     parts += [a for a_s in _STATE_ADJ.values() for a in a_s]
     parts += [_inflect(v, f) for vs in _VERBS.values() for v in vs for f in ("ing", "pp")]
-    for family in _GOAL_TEMPLATES.values():
-        parts += [t for shape, ts in family.items() if not shape.startswith("unseen") for t in ts]
+    for templates in _goal_templates():
+        parts += [t for shape, ts in templates.items() if not shape.startswith("unseen")
+                  for t in ts]
     parts += [*_POLITE, *_I_WANT_WRAPPERS, *_GERUND_WRAPPERS, *_LIGHT, *_WITH_OBJ, *_NAV, *_SIDES,
               *_LANDMARK_RELATIONS,
               *_STEP_PREFIX, *_JOIN2, *_JOIN3]
@@ -1305,7 +1205,7 @@ def _seen_text() -> str:
 
 
 def _unseen_templates() -> list[str]:
-    return ([t for family in _GOAL_TEMPLATES.values() for t in family["unseen_goal_first"]]
+    return ([t for templates in _goal_templates() for t in templates["unseen_goal_first"]]
             + [t for ts in (*_UNSEEN_WRAPPERS.values(), *_UNSEEN_STEPS.values()) for t in ts])
 
 

@@ -1,5 +1,8 @@
 """Subtask programs: one template per ALFRED task type (ECL, Ding et al. 2022, Sec. 3.1).
 
+Each registered task type (:mod:`ecl_sim.task_types`) holds its template; this module
+states the rules they follow, builds programs and reads and writes their text form.
+
 ECL's parser predicts the task type and its arguments; a fixed template per type then
 expands them into a program of high-level subgoals, which the executor carries out::
 
@@ -40,100 +43,31 @@ Text form (:func:`program_to_text` / :func:`parse_program_text`)::
 from __future__ import annotations
 
 import re
-from typing import Callable
+from collections.abc import Mapping
 
-from ecl_sim.catalog import CATALOG, KNIVES, get_class
-from ecl_sim.tasks import KNIFE_PUTDOWN, STATE_CHANGES, goal_class, validate_task
+from ecl_sim.catalog import CATALOG, KNIVES
+from ecl_sim.task_types import FieldView, task_type
+from ecl_sim.tasks import goal_class, validate_task
 
 ACTIONS: tuple[str, ...] = ("GotoLocation", "PickupObject", "PutObject", "OpenObject",
                             "CloseObject", "ToggleObject", "SliceObject", "HeatObject",
                             "CoolObject", "CleanObject")
 
-# The macro subgoal each state-change type uses.
-STATE_CHANGE_ACTIONS: dict[str, str] = {
-    "pick_clean_then_place_in_recep": "CleanObject",
-    "pick_heat_then_place_in_recep": "HeatObject",
-    "pick_cool_then_place_in_recep": "CoolObject",
-}
-
-
-# --- subgoal constructors ---------------------------------------------------------------
-
-def _sg(action: str, target: str) -> dict:
-    return {"action": action, "target": target}
-
-
-def _put(obj: str, recep: str) -> list[dict]:
-    """PutObject, wrapped in Open/Close for an openable receptacle."""
-    put = {"action": "PutObject", "target": obj, "receptacle": recep}
-    if get_class(recep).openable:
-        return [_sg("OpenObject", recep), put, _sg("CloseObject", recep)]
-    return [put]
-
-
-def _place(obj: str, recep: str) -> list[dict]:
-    return [_sg("GotoLocation", recep), *_put(obj, recep)]
-
-
-def _pick(obj: str) -> list[dict]:
-    return [_sg("GotoLocation", obj), _sg("PickupObject", obj)]
-
-
-def _acquire(task: dict, knife: str) -> list[dict]:
-    """Subgoals that end with the goal object (or a slice of it) in hand."""
-    obj = task["object_target"]
-    if not task["object_sliced"]:
-        return _pick(obj)
-    return [*_pick(knife), _sg("GotoLocation", obj), _sg("SliceObject", obj),
-            *_place(knife, KNIFE_PUTDOWN), *_pick(goal_class(task))]
-
-
-# --- one template per type --------------------------------------------------------------
-
-def _program_simple(task, goal, knife):
-    return [*_acquire(task, knife), *_place(goal, task["parent_target"])]
-
-
-def _program_two_obj(task, goal, knife):
-    parent = task["parent_target"]
-    return [*_acquire(task, knife), *_place(goal, parent), *_pick(goal), *_place(goal, parent)]
-
-
-def _program_look_at(task, goal, knife):
-    lamp = task["toggle_target"]
-    return [*_acquire(task, knife), _sg("GotoLocation", lamp), _sg("ToggleObject", lamp)]
-
-
-def _program_state_change(task, goal, knife):
-    appliance = STATE_CHANGES[task["task_type"]][2]
-    action = STATE_CHANGE_ACTIONS[task["task_type"]]
-    return [*_acquire(task, knife), _sg("GotoLocation", appliance), _sg(action, goal),
-            *_place(goal, task["parent_target"])]
-
-
-def _program_movable_recep(task, goal, knife):
-    mrecep = task["mrecep_target"]
-    return [*_acquire(task, knife), _sg("GotoLocation", mrecep), *_put(goal, mrecep),
-            _sg("PickupObject", mrecep), *_place(mrecep, task["parent_target"])]
-
-
-_TEMPLATES: dict[str, Callable] = {
-    "pick_and_place_simple": _program_simple,
-    "pick_two_obj_and_place": _program_two_obj,
-    "look_at_obj_in_light": _program_look_at,
-    "pick_clean_then_place_in_recep": _program_state_change,
-    "pick_heat_then_place_in_recep": _program_state_change,
-    "pick_cool_then_place_in_recep": _program_state_change,
-    "pick_and_place_with_movable_recep": _program_movable_recep,
-}
+# The macro subgoal each state-change type uses (a live view of the task-type registry).
+STATE_CHANGE_ACTIONS: Mapping[str, str] = FieldView(
+    lambda t: t.state_change.action, keep=lambda t: t.state_change is not None)
 
 
 def build_program(task: dict, knife: str = "Knife") -> list[dict]:
-    """The subgoal program for ``task`` (validated first); ``knife`` is used when sliced."""
+    """The subgoal program for ``task`` (validated first); ``knife`` is used when sliced.
+
+    The template is the ``program`` of the task's registered type
+    (:mod:`ecl_sim.task_types`), built from :mod:`ecl_sim.task_types.subgoals`.
+    """
     task = validate_task(task)
     if knife not in KNIVES:
         raise ValueError(f"knife: expected one of {', '.join(KNIVES)}, got {knife!r}")
-    return _TEMPLATES[task["task_type"]](task, goal_class(task), knife)
+    return task_type(task["task_type"]).program(task, goal_class(task), knife)
 
 
 # --- text form --------------------------------------------------------------------------

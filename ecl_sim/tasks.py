@@ -28,8 +28,10 @@ faucet). Missing boolean flags read as false. :func:`initial_state` builds the t
 snapshot of a :class:`~ecl_sim.spec.SceneSpec`.
 
 Goal conditions are counted as ALFRED's ``alfred/env/tasks.py`` counts them; the
-counting functions are registered per type in ``_COUNTERS`` and their docstrings give
-the conditions. Where ALFRED's code and a plain-words summary differ, the code wins:
+counting function of each type is the ``count`` of its registered
+:class:`~ecl_sim.task_types.base.TaskType` (one module per type in
+:mod:`ecl_sim.task_types`), whose docstring gives the conditions. Where ALFRED's code
+and a plain-words summary differ, the code wins:
 
 * ``pick_two_obj_and_place`` counts the target objects in the *single* parent
   instance holding the most of them (ALFRED's ``max`` over receptacles), capped at 2:
@@ -49,54 +51,35 @@ docstring of :func:`feasible_tasks`.
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Mapping, Sequence
 from itertools import product
-from typing import Callable
 
 import numpy as np
 
 from ecl_sim.catalog import CATALOG, KNIVES, LAMPS, get_class
 from ecl_sim.spec import SceneSpec
+from ecl_sim.task_types import CLASS_PARAMS, FieldView, NameView, task_type
+from ecl_sim.task_types.snapshot import live as _live
+from ecl_sim.task_types.snapshot import parent_is as _parent_is
+from ecl_sim.task_types.subgoals import KNIFE_PUTDOWN  # noqa: F401 (public)
 
 # --- the task types and their parameters ------------------------------------------------
+# Each type is a registered TaskType (ecl_sim.task_types); these tables are live views of
+# the registry, kept for their importers.
 
-TASK_TYPES: tuple[str, ...] = (
-    "pick_and_place_simple",
-    "pick_two_obj_and_place",
-    "look_at_obj_in_light",
-    "pick_clean_then_place_in_recep",
-    "pick_heat_then_place_in_recep",
-    "pick_cool_then_place_in_recep",
-    "pick_and_place_with_movable_recep",
-)
+TASK_TYPES: Sequence[str] = NameView()
 
 TASK_KEYS: tuple[str, ...] = ("task_type", "object_target", "parent_target",
                               "mrecep_target", "toggle_target", "object_sliced")
 
 # Which of the optional class parameters each type takes (the rest must be None).
-REQUIRED_PARAMS: dict[str, tuple[str, ...]] = {
-    "pick_and_place_simple": ("parent_target",),
-    "pick_two_obj_and_place": ("parent_target",),
-    "look_at_obj_in_light": ("toggle_target",),
-    "pick_clean_then_place_in_recep": ("parent_target",),
-    "pick_heat_then_place_in_recep": ("parent_target",),
-    "pick_cool_then_place_in_recep": ("parent_target",),
-    "pick_and_place_with_movable_recep": ("parent_target", "mrecep_target"),
-}
-_CLASS_PARAMS = ("parent_target", "mrecep_target", "toggle_target")
+REQUIRED_PARAMS: Mapping[str, tuple[str, ...]] = FieldView(lambda t: t.required_params)
+_CLASS_PARAMS = CLASS_PARAMS
 
 # State-change types: (event flag in the snapshot, catalog property, appliance fixture,
 # other fixtures the change needs). The appliance may not be the parent_target.
-STATE_CHANGES: dict[str, tuple[str, str, str, tuple[str, ...]]] = {
-    "pick_clean_then_place_in_recep": ("clean", "cleanable", "SinkBasin", ("Faucet",)),
-    "pick_heat_then_place_in_recep": ("hot", "heatable", "Microwave", ()),
-    "pick_cool_then_place_in_recep": ("cold", "coolable", "Fridge", ()),
-}
-
-# Where the knife is put down after slicing (see ecl_sim.programs); sliced tasks need one.
-KNIFE_PUTDOWN = "CounterTop"
-
-# Goal conditions a sliced variant adds (ALFRED: two for two_obj, one otherwise).
-_SLICE_CONDITIONS = {"pick_two_obj_and_place": 2}
+STATE_CHANGES: Mapping[str, tuple[str, str, str, tuple[str, ...]]] = FieldView(
+    lambda t: t.state_change.as_row(), keep=lambda t: t.state_change is not None)
 
 
 class TaskError(ValueError):
@@ -169,8 +152,8 @@ def _check_parent(task: dict, goal: str) -> None:
     placed = task["mrecep_target"] or goal
     if placed not in p.accepts:
         raise _fail("parent_target", f"{parent} does not accept {placed}")
-    change = STATE_CHANGES.get(task["task_type"])
-    if change and parent == change[2]:
+    change = task_type(task["task_type"]).state_change
+    if change and parent == change.appliance:
         raise _fail("parent_target", f"{parent} is where {task['task_type']} changes the "
                                      f"object's state; it cannot also be the goal receptacle")
 
@@ -193,10 +176,10 @@ def _check_toggle(task: dict) -> None:
 
 
 def _check_state_change(task: dict, goal: str) -> None:
-    change = STATE_CHANGES.get(task["task_type"])
+    change = task_type(task["task_type"]).state_change
     if change is None:
         return
-    _, prop, appliance, _ = change
+    prop, appliance = change.prop, change.appliance
     field = "object_sliced" if task["object_sliced"] else "object_target"
     if not getattr(get_class(goal), prop):
         raise _fail(field, f"{goal} is not {prop}")
@@ -268,122 +251,7 @@ def _check_state(state: object) -> dict:
     return objects
 
 
-def _live(objects: dict, cls: str) -> list[str]:
-    """Ids of the objects of class ``cls`` that still exist (not sliced away)."""
-    return sorted(i for i, o in objects.items() if o["cls"] == cls and not o.get("sliced"))
-
-
-def _parent_is(objects: dict, oid: str, cls: str) -> bool:
-    """Whether ``oid``'s direct parent is a thing of class ``cls``."""
-    parent = objects[oid].get("parent")
-    return parent is not None and objects[parent]["cls"] == cls
-
-
-# --- goal conditions, one counter per type ----------------------------------------------
-# Each takes (task, goal_cls, objects, state) and returns (met, total) before the sliced
-# conditions, which goal_conditions adds for every type.
-
-def _count_pick_and_place_simple(task, goal, objects, state):
-    """Pick an object and place it in a receptacle.
-
-    **Task Description:**
-    Pick up an object of class ``object_target`` (a slice of one, if sliced) and put it
-    in or on an instance of ``parent_target``.
-
-    **Success Conditions (1):**
-    1. some target object's direct parent is a ``parent_target`` instance.
-    """
-    placed = any(_parent_is(objects, o, task["parent_target"]) for o in _live(objects, goal))
-    return int(placed), 1
-
-
-def _count_pick_two_obj_and_place(task, goal, objects, state):
-    """Pick two objects of one class and place both in the same receptacle.
-
-    **Task Description:**
-    Put two objects of class ``object_target`` (two slices, if sliced) in or on one
-    instance of ``parent_target``.
-
-    **Success Conditions (2):**
-    1.-2. ``min(n, 2)`` where ``n`` is the largest number of target objects whose
-    direct parent is one and the same ``parent_target`` instance (ALFRED's max over
-    receptacles: objects split over two instances count only the larger share).
-    """
-    parent = task["parent_target"]
-    per_instance = Counter(objects[o]["parent"] for o in _live(objects, goal)
-                           if _parent_is(objects, o, parent))
-    return min(max(per_instance.values(), default=0), 2), 2
-
-
-def _count_look_at_obj_in_light(task, goal, objects, state):
-    """Examine an object under a lamp.
-
-    **Task Description:**
-    Hold an object of class ``object_target`` (a slice, if sliced) and switch on a
-    ``toggle_target`` lamp.
-
-    **Success Conditions (2):**
-    1. the held object (``state["held"]``) is a target object;
-    2. some ``toggle_target`` instance is on (and visible, where the snapshot says).
-    """
-    held = state.get("held")
-    holding = held is not None and held in _live(objects, goal)
-    lit = any(o.get("on") and o.get("visible", True) for o in
-              (objects[i] for i in _live(objects, task["toggle_target"])))
-    return int(holding) + int(lit), 2
-
-
-def _count_state_change_then_place(task, goal, objects, state):
-    """Clean / heat / cool an object, then place it in a receptacle.
-
-    **Task Description:**
-    Wash an object of class ``object_target`` (a slice, if sliced) in a SinkBasin under
-    a running Faucet / heat it in a running Microwave / cool it in the Fridge, then put
-    it in or on a ``parent_target`` instance.
-
-    **Success Conditions (3):**
-    1. some target object is clean / hot / cold (the event flag);
-    2. some target object's direct parent is a ``parent_target`` instance;
-    3. some target object meets both 1 and 2.
-    """
-    flag = STATE_CHANGES[task["task_type"]][0]
-    targets = _live(objects, goal)
-    changed = {o for o in targets if objects[o].get(flag)}
-    placed = {o for o in targets if _parent_is(objects, o, task["parent_target"])}
-    return int(bool(changed)) + int(bool(placed)) + int(bool(changed & placed)), 3
-
-
-def _count_pick_and_place_with_movable_recep(task, goal, objects, state):
-    """Place an object in a movable receptacle, and that receptacle in a fixture.
-
-    **Task Description:**
-    Put an object of class ``object_target`` (a slice, if sliced) in an
-    ``mrecep_target`` instance (Bowl, Plate, Pan, Pot, Mug, Cup), and put that
-    receptacle in or on a ``parent_target`` instance.
-
-    **Success Conditions (3):**
-    1. some target object's direct parent is an ``mrecep_target`` instance;
-    2. some ``mrecep_target`` instance's direct parent is a ``parent_target`` instance;
-    3. some target object's direct parent is an ``mrecep_target`` instance whose direct
-       parent is a ``parent_target`` instance.
-    """
-    mrecep, parent = task["mrecep_target"], task["parent_target"]
-    in_mrecep = [o for o in _live(objects, goal) if _parent_is(objects, o, mrecep)]
-    mrecep_placed = any(_parent_is(objects, m, parent) for m in _live(objects, mrecep))
-    chained = any(_parent_is(objects, objects[o]["parent"], parent) for o in in_mrecep)
-    return int(bool(in_mrecep)) + int(mrecep_placed) + int(chained), 3
-
-
-_COUNTERS: dict[str, Callable] = {
-    "pick_and_place_simple": _count_pick_and_place_simple,
-    "pick_two_obj_and_place": _count_pick_two_obj_and_place,
-    "look_at_obj_in_light": _count_look_at_obj_in_light,
-    "pick_clean_then_place_in_recep": _count_state_change_then_place,
-    "pick_heat_then_place_in_recep": _count_state_change_then_place,
-    "pick_cool_then_place_in_recep": _count_state_change_then_place,
-    "pick_and_place_with_movable_recep": _count_pick_and_place_with_movable_recep,
-}
-
+# --- goal conditions: each type counts its own (ecl_sim.task_types) ------------------
 
 def goal_conditions(task: dict, state: dict) -> tuple[int, int]:
     """``(met, total)`` goal conditions of ``task`` in ``state``, counted as ALFRED does.
@@ -394,9 +262,10 @@ def goal_conditions(task: dict, state: dict) -> tuple[int, int]:
     task = validate_task(task)
     objects = _check_state(state)
     goal = goal_class(task)
-    met, total = _COUNTERS[task["task_type"]](task, goal, objects, state)
+    ttype = task_type(task["task_type"])
+    met, total = ttype.count(task, goal, objects, state)
     if task["object_sliced"]:
-        k = _SLICE_CONDITIONS.get(task["task_type"], 1)
+        k = ttype.slice_conditions
         met, total = met + min(len(_live(objects, goal)), k), total + k
     return met, total
 
@@ -517,10 +386,11 @@ def _physically_fits(task: dict, facts: dict) -> bool:
     sliced) fit in one parent instance *together* (:func:`ecl_sim.fit.room_for`)."""
     spec = facts["spec"]
     parent, mrecep = task["parent_target"], task["mrecep_target"]
-    if task["task_type"] == "pick_two_obj_and_place":
+    ttype = task_type(task["task_type"])
+    if ttype.objects == 2:
         return any(_class_fits(facts, pair, parent) for pair in _two_obj_sizes(task, facts))
-    change = STATE_CHANGES.get(task["task_type"])
-    dests = [c for c in (change and change[2], mrecep or parent) if c]
+    change = ttype.state_change
+    dests = [c for c in (change and change.appliance, mrecep or parent) if c]
 
     def fits_all(size) -> bool:
         return all(_class_fits(facts, [size], d) for d in dests)
@@ -550,22 +420,19 @@ def _free_instances(task: dict, facts: dict) -> int:
                if not _parent_is(objects, o, task["parent_target"]))
 
 
-# Unsliced types whose template moves this many distinct, not-yet-placed objects.
-_FREE_NEEDED = {"pick_and_place_simple": 1, "pick_two_obj_and_place": 2}
-
-
 def _scene_allows(task: dict, facts: dict) -> bool:
     fixtures = facts["fixtures"]
+    ttype = task_type(task["task_type"])
     if task["object_sliced"]:
         if not any(k in facts["objects"] for k in KNIVES) or KNIFE_PUTDOWN not in fixtures:
             return False
         # slicing a tomato that sits in the goal fridge would put slices there at once
-        if task["task_type"] in _FREE_NEEDED and _free_instances(task, facts) < 1:
+        if ttype.free_needed and _free_instances(task, facts) < 1:
             return False
-    elif _free_instances(task, facts) < _FREE_NEEDED.get(task["task_type"], 0):
+    elif _free_instances(task, facts) < ttype.free_needed:
         return False
-    change = STATE_CHANGES.get(task["task_type"])
-    if change and not {change[2], *change[3]} <= fixtures:
+    change = ttype.state_change
+    if change and not {change.appliance, *change.needs} <= fixtures:
         return False
     if goal_conditions(task, facts["state"])[0] > 0:  # nothing done may already count
         return False

@@ -9,6 +9,7 @@ import pytest
 
 from ecl_sim import language as L
 from ecl_sim.catalog import CATALOG
+from ecl_sim.task_types import task_type
 
 # --- small plan builders (the real program templates live elsewhere) -------------------
 
@@ -372,7 +373,8 @@ def _goals(task, n=300, split="train", details=None):
 def test_state_goals_always_say_the_state():
     """Every template of the state family carries the state (no "the mug needs to be put
     in the cabinet" for a clean-then-place task)."""
-    for shape, templates in L._GOAL_TEMPLATES["state"].items():
+    family = task_type("pick_heat_then_place_in_recep").language.templates
+    for shape, templates in family.items():
         for t in templates:
             assert "st_" in t, (shape, t)
 
