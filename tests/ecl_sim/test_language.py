@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from ecl_sim import language as L
+from ecl_sim import language_lexicon as lexicon
+from ecl_sim import language_templates as templates
 from ecl_sim.catalog import CATALOG
 from ecl_sim.task_types import task_type
 
@@ -291,7 +293,8 @@ def test_plural_and_articles():
     assert L.plural("glass") == "glasses"
     assert L.plural("bread") == "loaves of bread"
     assert L.plural("sliced bread") is None
-    assert L._indefinite("apple") == "an apple" and L._indefinite("bread") == "some bread"
+    assert lexicon.indefinite("apple") == "an apple"
+    assert lexicon.indefinite("bread") == "some bread"
 
 
 # --- typos ---------------------------------------------------------------------------------
@@ -374,8 +377,8 @@ def test_state_goals_always_say_the_state():
     """Every template of the state family carries the state (no "the mug needs to be put
     in the cabinet" for a clean-then-place task)."""
     family = task_type("pick_heat_then_place_in_recep").language.templates
-    for shape, templates in family.items():
-        for t in templates:
+    for shape, ts in family.items():
+        for t in ts:
             assert "st_" in t, (shape, t)
 
 
@@ -435,7 +438,7 @@ def test_shared_phrases_are_mostly_traded_for_distinct_ones():
 def test_receptacles_are_sometimes_placed_by_a_landmark(no_typos):
     task = make_task("pick_and_place_simple", "Apple", "DiningTable")
     goals = _goals(task, n=400)
-    relation = "|".join(re.escape(r) for r in L._LANDMARK_RELATIONS)
+    relation = "|".join(re.escape(r) for r in templates.LANDMARK_RELATIONS)
     placed = [g for g in goals if re.search(rf"table ({relation}) the ", g)]
     assert placed, "no 'table next to the ...' among the goals"
     assert len(placed) < 0.3 * len(goals)
@@ -447,7 +450,7 @@ def test_receptacles_are_sometimes_placed_by_a_landmark(no_typos):
 def test_gaps_the_human_set_showed_are_covered_in_the_seen_pool():
     assert "toilet paper dispenser" in L.object_phrases("ToiletPaperHanger", "train")
     assert "drawer under the sink" in L.object_phrases("Drawer", "train")
-    assert "spotless" in L._STATE_ADJ["clean"] and "frozen" in L._STATE_ADJ["cool"]
+    assert "spotless" in lexicon.STATE_ADJ["clean"] and "frozen" in lexicon.STATE_ADJ["cool"]
     task = make_task("pick_and_place_simple", "ToiletPaper", "ToiletPaperHanger")
     assert any(g.startswith("hang ") for g in _goals(task, n=300))
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from ecl_sim import language as L
+from ecl_sim import language_templates as templates
 from ecl_sim.catalog import CATALOG, ROOM_TYPES
 from ecl_sim.language_rooms import Room, infer_room_type, room_from, scene_summary
 from ecl_sim.programs import build_program
@@ -91,7 +92,7 @@ def test_every_phrase_table_fits_every_room_type(room_type):
                     assert not set(p.split()) & bad, (room_type, cls, p)
         room = room_from(scene, [])
         assert not {a for a in L.PLACE_ATTRIBUTES if room.fits(a)} & bad
-        assert all(c in _possible(room_type) for c in L._LANDMARKS if room.has(c))
+        assert all(c in _possible(room_type) for c in templates.LANDMARKS if room.has(c))
     # the same tables without a room keep every phrase (the vocabulary a parser reads)
     assert set(L.object_phrases("CounterTop", "train")) >= {"kitchen island", "vanity"}
 
@@ -125,9 +126,9 @@ def test_generated_text_in_real_scenes_fits_the_room(scene_id):
     spec = load_scene(scene_id)
     summary = scene_summary(spec)
     bad = _pattern(impossible_phrases(spec.room_type))
-    absent = [c for c in L._LANDMARKS if c in _possible(spec.room_type)
+    absent = [c for c in templates.LANDMARKS if c in _possible(spec.room_type)
               and c not in summary["classes"]]
-    relation = "|".join(re.escape(r) for r in L._LANDMARK_RELATIONS)
+    relation = "|".join(re.escape(r) for r in templates.LANDMARK_RELATIONS)
     missing = _pattern(p for c in absent for p in L.VOCABULARY[c]) if absent else None
     split = "valid_unseen" if scene_id in list_scenes("valid_unseen") else "valid_seen"
     rng = np.random.default_rng(0)
