@@ -58,7 +58,8 @@ class GoalLanguage:
 class TaskType:
     """One task type.
 
-    ``rank`` orders the registry (the benchmark's order: sampling draws a type by its
+    ``label`` is the short name tables and plots use ("two objects"). ``rank`` orders
+    the registry (the benchmark's order: sampling draws a type by its
     position, tables list types in it). ``required_params`` are the class parameters
     the type takes (:data:`CLASS_PARAMS`; the rest must be None).
     ``count(task, goal_cls, objects, state) -> (met, total)`` counts the goal
@@ -72,6 +73,7 @@ class TaskType:
     """
 
     name: str
+    label: str
     rank: int
     required_params: tuple[str, ...]
     count: Callable

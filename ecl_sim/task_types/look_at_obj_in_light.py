@@ -58,5 +58,5 @@ def clauses(rng) -> list[str]:
 
 
 TASK_TYPE = TaskType(
-    name="look_at_obj_in_light", rank=30, required_params=("toggle_target",),
+    name="look_at_obj_in_light", label="look in light", rank=30, required_params=("toggle_target",),
     count=count, program=program, language=GoalLanguage("look", TEMPLATES, clauses))

@@ -27,7 +27,7 @@ def program(task, goal, knife):
 
 
 TASK_TYPE = TaskType(
-    name="pick_and_place_simple", rank=10, required_params=("parent_target",),
+    name="pick_and_place_simple", label="pick & place", rank=10, required_params=("parent_target",),
     count=count, program=program,
     language=GoalLanguage("place", PLACE_TEMPLATES, place_clauses, receptacle_verbs=True),
     free_needed=1)

@@ -67,6 +67,7 @@ def clauses(rng) -> list[str]:
 
 
 TASK_TYPE = TaskType(
-    name="pick_and_place_with_movable_recep", rank=70,
+    name="pick_and_place_with_movable_recep", label="movable recep.",
+    rank=70,
     required_params=("parent_target", "mrecep_target"), count=count, program=program,
     language=GoalLanguage("movable", TEMPLATES, clauses))

@@ -3,6 +3,6 @@
 from ecl_sim.task_types.base import StateChange
 from ecl_sim.task_types.state_change import state_change_type
 
-TASK_TYPE = state_change_type("pick_clean_then_place_in_recep", 40, StateChange(
+TASK_TYPE = state_change_type("pick_clean_then_place_in_recep", "clean", 40, StateChange(
     flag="clean", prop="cleanable", appliance="SinkBasin", needs=("Faucet",),
     action="CleanObject", word="clean"))

@@ -3,6 +3,6 @@
 from ecl_sim.task_types.base import StateChange
 from ecl_sim.task_types.state_change import state_change_type
 
-TASK_TYPE = state_change_type("pick_heat_then_place_in_recep", 50, StateChange(
+TASK_TYPE = state_change_type("pick_heat_then_place_in_recep", "heat", 50, StateChange(
     flag="hot", prop="heatable", appliance="Microwave", needs=(),
     action="HeatObject", word="heat"))

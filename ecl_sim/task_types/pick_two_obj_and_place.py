@@ -37,7 +37,7 @@ def program(task, goal, knife):
 
 
 TASK_TYPE = TaskType(
-    name="pick_two_obj_and_place", rank=20, required_params=("parent_target",),
+    name="pick_two_obj_and_place", label="two objects", rank=20, required_params=("parent_target",),
     count=count, program=program,
     language=GoalLanguage("place", PLACE_TEMPLATES, place_clauses, receptacle_verbs=True),
     objects=2, free_needed=2)

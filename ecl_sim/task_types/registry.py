@@ -41,6 +41,8 @@ def _check(t: TaskType) -> None:
         raise TypeError(f"register: expected a TaskType, got {type(t).__name__}")
     if not isinstance(t.name, str) or not t.name.isidentifier():
         raise ValueError(f"{where}: name must be an identifier-like string")
+    if not isinstance(t.label, str) or not t.label:
+        raise ValueError(f"{where}: label must be a non-empty string")
     if t.name in _REGISTRY:
         raise ValueError(f"{where}: already registered")
     clash = [o.name for o in _REGISTRY.values() if o.rank == t.rank]

@@ -65,9 +65,9 @@ def _program(change: StateChange):
     return program
 
 
-def state_change_type(name: str, rank: int, change: StateChange) -> TaskType:
+def state_change_type(name: str, label: str, rank: int, change: StateChange) -> TaskType:
     """The type that applies ``change`` to the object, then puts it in ``parent_target``."""
-    return TaskType(name=name, rank=rank, required_params=("parent_target",),
+    return TaskType(name=name, label=label, rank=rank, required_params=("parent_target",),
                     count=_counter(change.flag), program=_program(change),
                     language=GoalLanguage("state", TEMPLATES, clauses, receptacle_verbs=True),
                     state_change=change)

@@ -36,8 +36,8 @@ _TOY_TEMPLATES = {shape: ("deliver {the_obj} {prep} {the_recep}",) for shape in 
 
 
 def _toy_type(**overrides) -> TaskType:
-    fields = dict(name=TOY, rank=990, required_params=("parent_target",), count=_toy_count,
-                  program=_toy_program,
+    fields = dict(name=TOY, label="deliver", rank=990, required_params=("parent_target",),
+                  count=_toy_count, program=_toy_program,
                   language=GoalLanguage("deliver", _TOY_TEMPLATES, lambda rng: ["pick", "put"]),
                   free_needed=1)
     return TaskType(**{**fields, **overrides})
@@ -91,6 +91,11 @@ def test_slice_conditions_and_free_objects_per_type():
         "pick_and_place_simple": 1, "pick_two_obj_and_place": 2}
 
 
+def test_labels_are_the_ones_reports_use():
+    from ecl_sim.report import TASK_LABELS
+    assert {t: task_type(t).label for t in ALFRED_ORDER} == TASK_LABELS
+
+
 @pytest.mark.parametrize("name", ALFRED_ORDER)
 def test_each_counter_states_its_conditions(name):
     assert "Success Conditions" in task_type(name).count.__doc__
@@ -114,6 +119,7 @@ def test_unknown_type_names_it_and_lists_the_known_ones():
     ({"name": "pick_and_place_simple"}, "already registered"),
     ({"rank": 10}, "rank 10 .*pick_and_place_simple has it"),
     ({"rank": True}, "rank"),
+    ({"label": ""}, "label"),
     ({"name": "two words"}, "name"),
     ({"required_params": ("lamp",)}, "required_params .*parent_target"),
     ({"required_params": ["parent_target"]}, "required_params"),
