@@ -18,8 +18,15 @@ at the frame's native resolution:
 positives, every other instance in the batch a negative (InfoNCE with a projection
 head, as SimCLR): the same class-agnostic instance ids the proposal network trains on.
 Two views are two frames of the instance when it was seen more than once, each with
-flips, colour jitter and a random shift of the crop. No category label of any pixel or
-instance is read.
+flips, colour jitter, grey views and a random shift of the crop. No category label of
+any pixel or instance is read.
+
+**Optionally, program words** (``words`` > 0): the instances a demonstration interacted
+with get their program word (:func:`ecl_agent.concept_propagation.anchor_instances`),
+and every view of such an instance is trained to that word too (cross-entropy over the
+vocabulary, on a linear head). This carries a word along the simulator's instance id,
+the privileged tracker of the propagated recipe, so only that recipe may use such an
+encoder; the contrast-only encoder is label-free and tracker-free.
 
 The encoder is stored beside the proposal network (``proposals/encoder.pt``): a
 proposal module with an encoder describes its proposals with it.
@@ -67,6 +74,9 @@ class EncoderConfig:
     frame_stride: int = _field(3, "every n-th frame of each demonstration")
     max_views: int = _field(60000, "views decoded into memory (evenly spread)")
     jitter: float = _field(0.12, "random shift of a training crop, fraction of its side")
+    words: float = _field(0.0, "weight of the program-word term (0: contrast only; > 0 "
+                                "uses the propagated recipe's instance-id tracker)")
+    grayscale: float = _field(0.2, "probability a training view loses its colour")
     seed: int = _field(0, "random seed (initialisation, batches, augmentation)")
 
     @classmethod
@@ -113,29 +123,6 @@ def square_windows(boxes: np.ndarray, margin: float, scale: float = 1.0) -> np.n
     side = np.maximum(boxes[:, 2] - boxes[:, 0], boxes[:, 3] - boxes[:, 1])
     side = np.maximum(side * (1 + 2 * margin) * scale, 4.0)
     return np.stack([cx, cy, side], 1)
-
-
-def crop_windows(image: torch.Tensor, windows: np.ndarray, size: int,
-                 per_crop: bool = False) -> torch.Tensor:
-    """Bilinear crops [N, C, size, size] of ``image`` [C, H, W] at square ``windows``
-    [N, 3] (centre x, centre y, side; pixels). Outside the frame reads zero.
-    ``per_crop``: ``image`` is [N, H, W] and crop k reads only channel k (the masks)."""
-    if per_crop:
-        image = image[:, None]
-    c, h, w = image.shape[-3:]
-    n = len(windows)
-    if n == 0:
-        return torch.zeros(0, c, size, size)
-    win = torch.as_tensor(windows, dtype=torch.float32)
-    theta = torch.zeros(n, 2, 3)
-    theta[:, 0, 0] = win[:, 2] / w
-    theta[:, 1, 1] = win[:, 2] / h
-    theta[:, 0, 2] = 2 * win[:, 0] / w - 1
-    theta[:, 1, 2] = 2 * win[:, 1] / h - 1
-    grid = F.affine_grid(theta, (n, c, size, size), align_corners=False)
-    src = image if per_crop else image.expand(n, c, h, w)
-    return F.grid_sample(src, grid, mode="bilinear",
-                         padding_mode="zeros", align_corners=False)
 
 
 def proposal_crops(rgb: np.ndarray, masks: np.ndarray, config: EncoderConfig,
@@ -214,6 +201,10 @@ class ObjectEncoder(nn.Module):
         self.head = nn.Sequential(nn.Linear(config.embed_dim, config.embed_dim),
                                   nn.ReLU(inplace=True),
                                   nn.Linear(config.embed_dim, config.head_dim))
+        if config.words > 0:                     # a cosine classifier over the vocabulary
+            from ecl_agent.concept_words import vocabulary
+            self.word_head = nn.Parameter(0.01 * torch.randn(len(vocabulary()),
+                                                             config.embed_dim))
         mean, std = list(pn.RGB_MEAN) + [0.5], list(pn.RGB_STD) + [0.5]
         self.register_buffer("mean", torch.tensor(mean).view(1, 4, 1, 1))
         self.register_buffer("std", torch.tensor(std).view(1, 4, 1, 1))
@@ -308,11 +299,24 @@ def load_views(data, config: EncoderConfig, split: str = "train",
     if not crops:
         raise ValueError(f"{Path(data) / split}: no instance views to train the encoder on")
     out = {"crops": torch.cat(crops), "key": torch.tensor(keys, dtype=torch.long)}
+    if config.words > 0:
+        out["word"] = view_words(frames.index.dirs, key_of, keys)
     if len(out["key"]) > config.max_views:
         sel = torch.from_numpy(np.linspace(0, len(out["key"]) - 1, config.max_views)
                                .round().astype(np.int64))
         out = {k: v[sel] for k, v in out.items()}
     return out
+
+
+def view_words(dirs, key_of: dict, keys: list[int]) -> torch.Tensor:
+    """long [V]: the vocabulary index of each view's program word (-1 = none): the word
+    of the interaction that anchored its instance in its demonstration."""
+    from ecl_agent.concept_propagation import anchor_instances
+    from ecl_agent.concept_words import vocabulary
+    index = {w: i for i, w in enumerate(vocabulary())}
+    anchors = {t: anchor_instances(dirs[t]) for t in sorted({t for t, _ in key_of})}
+    word_of_key = {k: index.get(anchors[t].get(i), -1) for (t, i), k in key_of.items()}
+    return torch.tensor([word_of_key[k] for k in keys], dtype=torch.long)
 
 
 def view_groups(keys: torch.Tensor) -> list[np.ndarray]:
@@ -343,14 +347,21 @@ def augment(crops: torch.Tensor, config: EncoderConfig, rng: np.random.Generator
     tint = torch.from_numpy(rng.uniform(0.92, 1.08, (b, 3, 1, 1))).float()
     bias = torch.from_numpy(rng.uniform(-0.08, 0.08, (b, 1, 1, 1))).float()
     rgb = (x[:, :3] * gain * tint + bias).clamp(0, 1)
+    grey = torch.from_numpy(rng.random(b) < config.grayscale)
+    rgb[grey] = rgb[grey].mean(1, keepdim=True).expand(-1, 3, -1, -1)
     return torch.cat([rgb, x[:, 3:]], 1)
 
 
-def sample_pairs(groups: list[np.ndarray], batch: int, rng: np.random.Generator
-                 ) -> tuple[np.ndarray, np.ndarray]:
+def sample_pairs(groups: list[np.ndarray], batch: int, rng: np.random.Generator,
+                 prefer: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Two view indices for each of ``batch`` distinct keys: two different views where
-    the key has several, else the same view twice (augmentation makes them differ)."""
+    the key has several, else the same view twice (augmentation makes them differ).
+    ``prefer``: group indices half the batch is drawn from (the worded instances)."""
     picks = rng.choice(len(groups), size=min(batch, len(groups)), replace=False)
+    if prefer is not None and len(prefer):
+        half = rng.choice(prefer, size=min(batch // 2, len(prefer)), replace=False)
+        rest = [k for k in picks if k not in set(half)][:batch - len(half)]
+        picks = np.concatenate([half, np.asarray(rest, dtype=half.dtype)])
     a, b = [], []
     for k in picks:
         g = groups[k]
@@ -372,6 +383,17 @@ def info_nce(za: torch.Tensor, zb: torch.Tensor, temperature: float) -> torch.Te
     sim.fill_diagonal_(float("-inf"))
     target = torch.cat([torch.arange(n, 2 * n), torch.arange(0, n)])
     return F.cross_entropy(sim, target)
+
+
+def word_loss(enc: ObjectEncoder, emb: torch.Tensor, words: torch.Tensor,
+              temperature: float) -> torch.Tensor:
+    """Cross-entropy of the worded views (``words`` >= 0) over the vocabulary, on the
+    cosine classifier ``enc.word_head``; zero when the batch has none."""
+    keep = words >= 0
+    if not keep.any():
+        return emb.sum() * 0.0
+    logits = emb[keep] @ F.normalize(enc.word_head, dim=1).T / temperature
+    return F.cross_entropy(logits, words[keep])
 
 
 def train_encoder(data, out, config: EncoderConfig = EncoderConfig(), *,
@@ -402,16 +424,25 @@ def train_encoder(data, out, config: EncoderConfig = EncoderConfig(), *,
     if views is None and start < config.steps:
         views = load_views(data, config, progress=progress)
     groups = view_groups(views["key"]) if views is not None else []
+    worded = None
+    if config.words > 0 and views is not None:
+        if "word" not in views:
+            raise ValueError("words > 0 needs the views' program words (load_views)")
+        worded = np.array([k for k, g in enumerate(groups) if views["word"][g[0]] >= 0])
     t0 = time.time()
     enc.train()
     bar = tqdm(range(start, config.steps), desc="encoder", disable=not progress,
                initial=start, total=config.steps)
     for step in bar:
         rng = np.random.default_rng([config.seed, step])
-        a, b = sample_pairs(groups, config.batch, rng)
-        x = augment(views["crops"][np.concatenate([a, b])], config, rng)
-        z = enc.head(enc(x))
+        a, b = sample_pairs(groups, config.batch, rng, worded)
+        idx = np.concatenate([a, b])
+        emb = enc(augment(views["crops"][idx], config, rng))
+        z = enc.head(emb)
         loss = info_nce(z[:len(a)], z[len(a):], config.temperature)
+        if worded is not None:
+            loss = loss + config.words * word_loss(enc, emb, views["word"][idx],
+                                                   config.temperature)
         opt.zero_grad()
         loss.backward()
         opt.step()
