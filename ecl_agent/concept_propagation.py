@@ -19,7 +19,6 @@ from tqdm import tqdm
 
 from ecl_agent import checkpoint
 from ecl_agent.concept_words import vocabulary
-from ecl_agent.proposals import descriptor_identity
 from ecl_agent.concepts import (
     CHECKPOINT,
     FEATURE_DIM,
@@ -36,6 +35,8 @@ from ecl_agent.concepts import (
     uniformity_loss,
     word_targets,
 )
+from ecl_agent.proposals import descriptor_identity
+from ecl_agent.schedules import one_cycle
 
 # --------------------------------------------------------------------------------------
 # Propagated recipe: interaction-mask anchors carried along the instance id
@@ -503,8 +504,7 @@ def train_propagated(data, out, *, proposals_dir, variant: str = "words", steps:
         (list(encoding.parameters()) if encoding else [])
     total_steps = steps + self_train * self_train_steps
     opt = torch.optim.AdamW(params, lr=lr, weight_decay=1e-4)
-    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=total_steps,
-                                                pct_start=0.05)
+    sched = one_cycle(opt, lr, total_steps, pct_start=0.05)
     feats = cache["features"]
     config = {"variant": variant, "recipe": "propagated", "proposals": "oracle",
               "steps": total_steps, "base_steps": steps, "seed": seed,

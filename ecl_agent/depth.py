@@ -433,7 +433,9 @@ class DepthModel:
     :func:`default_sigma`).
 
     >>> model = DepthModel.load("runs/models/depth")          # doctest: +SKIP
-    >>> depth, sigma = model.predict(rgb)  # uint8 [H, W, 3] -> float32 [H, W] m, [H, W] m
+    >>> depth, sigma = model.predict(rgb)                      # doctest: +SKIP
+
+    ``rgb`` uint8 [H, W, 3] gives float32 depth and sigma [H, W], in metres.
     """
 
     def __init__(self, net: DepthNet, cfg: DepthConfig, sigma: str | None = None):

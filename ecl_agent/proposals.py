@@ -37,6 +37,7 @@ from tqdm import tqdm
 
 from ecl_agent import checkpoint
 from ecl_agent import proposal_net as pn
+from ecl_agent.schedules import one_cycle
 
 CHECKPOINT = "proposals"
 PEAK_THRESHOLD = 0.1         # minimum centre-heatmap probability of a proposal (0.2 before:
@@ -339,8 +340,7 @@ def train_proposals(data, out, *, steps: int = 1500, batch_size: int = 16, seed:
     torch.manual_seed(seed)
     net = pn.build_net()
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
-    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps,
-                                                pct_start=0.05)
+    sched = one_cycle(opt, lr, steps, pct_start=0.05)
     config = {"data": str(data), "split": split, "steps": steps, "batch_size": batch_size,
               "seed": seed, "lr": lr, "frame_stride": frame_stride, "max_frames": max_frames,
               "input_size": pn.INPUT_SIZE, "grid": pn.GRID, "feature_dim": pn.FEATURE_DIM}

@@ -1,12 +1,15 @@
 """Rerun recordings of episodes: one ``.rrd`` file per episode, watchable in the Rerun viewer.
 
-Example:
-    >>> rec = EpisodeRecorder("runs/ep.rrd", "put a clean mug on the counter", 300, 300)
-    >>> obs, info = env.reset(options={"scene": "kitchen_0000_p0"})
-    >>> rec.log_step(0, obs, info)
-    >>> obs, _, _, _, info = env.step({"action": "MoveAhead"})
-    >>> rec.log_step(1, obs, info, action="MoveAhead", subgoal="GotoLocation countertop")
-    >>> rec.close()
+Example (with an env from ``gym.make("ECLSim/Household-v0")``; not run as a doctest):
+
+.. code-block:: python
+
+    rec = EpisodeRecorder("runs/ep.rrd", "put a clean mug on the counter", 300, 300)
+    obs, info = env.reset(options={"scene": "kitchen_0000_p0"})
+    rec.log_step(0, obs, info)
+    obs, _, _, _, info = env.step({"action": "MoveAhead"})
+    rec.log_step(1, obs, info, action="MoveAhead", subgoal="GotoLocation countertop")
+    rec.close()
 
 Everything is logged on one sequence timeline, ``step`` (0 = the observation after
 ``reset``), through a :class:`rerun.RecordingStream` owned by the recorder (never
