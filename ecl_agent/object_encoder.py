@@ -9,10 +9,11 @@ at the frame's native resolution:
   context, resampled to ``crop`` x ``crop``; four channels: RGB and the mask;
 * **network**: four stride-2 convolution stages (``widths``), global average pooling,
   a linear layer to ``embed_dim``;
-* **feature**: the unit-length embedding lifted into the 1024-d proposal feature
-  space, plus the mask geometry along the same directions the pooled descriptor uses
-  (so :func:`ecl_agent.concepts.proposal_geometry` and the metric cues of
-  :mod:`ecl_agent.metric_cues` read and write the same feature unchanged).
+* **feature**: the unit-length embedding lifted into the directions of the 1024-d
+  proposal feature that the pooled descriptor (:mod:`ecl_agent.proposal_net`) and the
+  metric cues (:mod:`ecl_agent.metric_cues`) leave free, and added to the pooled
+  descriptor: a proposal is described by both (``ProposalModel`` with an encoder), and
+  :func:`ecl_agent.concepts.proposal_geometry` and the cues read the feature unchanged.
 
 **Training needs no class.** Views of one instance id within one demonstration are
 positives, every other instance in the batch a negative (InfoNCE with a projection
@@ -164,26 +165,22 @@ def _stage(cin: int, cout: int) -> nn.Sequential:
 
 
 def feature_lift(embed_dim: int, seed: int = 2) -> torch.Tensor:
-    """Fixed [embed_dim, 1024] orthonormal rows, orthogonal to the geometry rows of the
-    pooled descriptor's lift and to the metric-cue directions, so the three parts of a
+    """Fixed [embed_dim, 1024] orthonormal rows, orthogonal to every row of the pooled
+    descriptor's lift and to the metric-cue directions, so the three parts of a
     feature never mix."""
     from ecl_agent import metric_cues as mc
     widths = pn.ENCODER_WIDTHS + (pn.DECODER_WIDTHS[-1],)
     pooled = pn.orthonormal_lift(pn.descriptor_dim(widths), FEATURE_DIM).double()
-    taken = torch.cat([pooled[-pn.GEOMETRY_DIM:],
-                       torch.from_numpy(mc.cue_basis()).double()])
+    taken = torch.cat([pooled, torch.from_numpy(mc.cue_basis()).double()])
+    if embed_dim > FEATURE_DIM - len(taken):
+        raise ValueError(f"embed_dim {embed_dim}: at most {FEATURE_DIM - len(taken)} "
+                         "directions of the feature are free")
     g = torch.Generator().manual_seed(seed)
     r = torch.randn(embed_dim, FEATURE_DIM, generator=g, dtype=torch.float64)
     basis, _ = torch.linalg.qr(taken.T)
     r = r - (r @ basis) @ basis.T
     q, _ = torch.linalg.qr(r.T)
     return q.T.float().contiguous()
-
-
-def geometry_rows() -> torch.Tensor:
-    """[9, 1024]: where the pooled descriptor's lift puts the mask geometry."""
-    widths = pn.ENCODER_WIDTHS + (pn.DECODER_WIDTHS[-1],)
-    return pn.orthonormal_lift(pn.descriptor_dim(widths), FEATURE_DIM)[-pn.GEOMETRY_DIM:]
 
 
 class ObjectEncoder(nn.Module):
@@ -208,17 +205,16 @@ class ObjectEncoder(nn.Module):
         mean, std = list(pn.RGB_MEAN) + [0.5], list(pn.RGB_STD) + [0.5]
         self.register_buffer("mean", torch.tensor(mean).view(1, 4, 1, 1))
         self.register_buffer("std", torch.tensor(std).view(1, 4, 1, 1))
-        self.register_buffer("lift", feature_lift(config.embed_dim))
-        self.register_buffer("geometry", geometry_rows())
+        self.register_buffer("lift", feature_lift(config.embed_dim), persistent=False)
 
     def forward(self, crops: torch.Tensor) -> torch.Tensor:
         x = self.stages((crops - self.mean) / self.std)
         return F.normalize(self.embed(x.mean((2, 3))), dim=1)
 
-    def features(self, crops: torch.Tensor, geometry: torch.Tensor) -> torch.Tensor:
-        """Proposal features [B, 1024]: the embedding and the mask ``geometry`` [B, 9]
-        (:func:`ecl_agent.proposal_net.label_geometry`), each along its own directions."""
-        return self(crops) @ self.lift + geometry @ self.geometry
+    def features(self, crops: torch.Tensor) -> torch.Tensor:
+        """[B, 1024]: the embedding along its own directions of the proposal feature
+        (added to the pooled descriptor by :class:`ecl_agent.proposals.ProposalModel`)."""
+        return self(crops) @ self.lift
 
 
 def build_encoder(config: EncoderConfig = EncoderConfig()) -> ObjectEncoder:
@@ -234,38 +230,20 @@ def load_encoder(path) -> ObjectEncoder:
     if "encoder_config" not in ckpt:
         raise ValueError(f"{path}: not an object-encoder checkpoint (no encoder_config)")
     enc = build_encoder(EncoderConfig.from_dict(ckpt["encoder_config"]))
-    enc.load_state_dict(ckpt["model"])
+    fixed = ("lift", "geometry")          # rebuilt, not stored (older checkpoints kept them)
+    enc.load_state_dict({k: v for k, v in ckpt["model"].items() if k not in fixed})
     return enc.eval()
 
 
 @torch.no_grad()
 def describe(encoder: ObjectEncoder, rgb: np.ndarray, masks: np.ndarray) -> np.ndarray:
-    """float32 [N, 1024] features of the proposals ``masks`` [N, H, W] of frame ``rgb``."""
+    """float32 [N, 1024]: the encoder's part of the features of the proposals ``masks``
+    [N, H, W] of frame ``rgb`` (:meth:`ObjectEncoder.features`)."""
     masks = np.asarray(masks, dtype=bool)
     if len(masks) == 0:
         return np.zeros((0, FEATURE_DIM), np.float32)
-    profiles = mask_profiles(masks)
-    boxes = mask_boxes(masks, profiles)
-    crops = proposal_crops(rgb, masks, encoder.config, boxes=boxes)
-    geometry = mask_geometry(masks, profiles, boxes)
-    return encoder.features(crops, geometry).numpy().astype(np.float32)
-
-
-def mask_geometry(masks: np.ndarray, profiles: tuple | None = None,
-                  boxes: np.ndarray | None = None) -> torch.Tensor:
-    """[N, 9] the label-free shape cues of :func:`ecl_agent.proposal_net.label_geometry`
-    (area fraction, log area / 10, box, centroid, fill) of each mask on its own."""
-    n, h, w = masks.shape
-    rows, cols = profiles if profiles is not None else mask_profiles(masks)
-    box = mask_boxes(masks, (rows, cols)) if boxes is None else boxes
-    area = np.maximum(rows.sum(1), 1).astype(np.float64)
-    cx = cols @ np.arange(w, dtype=np.float64) / area
-    cy = rows @ np.arange(h, dtype=np.float64) / area
-    x0, y0, x1, y1 = box[:, 0] / w, box[:, 1] / h, box[:, 2] / w, box[:, 3] / h
-    frac = area / (h * w)
-    fill = frac / np.maximum((x1 - x0) * (y1 - y0), 1e-6)
-    geo = np.stack([frac, np.log(frac) / 10, x0, y0, x1, y1, cx / w, cy / h, fill], 1)
-    return torch.from_numpy(geo.astype(np.float32))
+    crops = proposal_crops(rgb, masks, encoder.config, boxes=mask_boxes(masks))
+    return encoder.features(crops).numpy().astype(np.float32)
 
 
 # --------------------------------------------------------------------------------------

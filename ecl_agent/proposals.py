@@ -11,7 +11,8 @@ the network. Features = masked averages of the network's multi-scale maps + colo
 statistics + mask geometry, lifted to 1024-d by a fixed orthonormal matrix ("pooled");
 or, with an object encoder (:mod:`ecl_agent.object_encoder`, ``load(...,
 encoder_dir=...)``), a crop of each mask at the frame's resolution through that encoder
-("encoder"). :func:`descriptor_identity` names which, for the concept model to check.
+added to the pooled one ("pooled+encoder"). :func:`descriptor_identity` names which, for
+the concept model to check.
 
 :func:`train_proposals` learns the network from instance masks only (instance ids of the
 demonstration frames; id 0 = room shell = background; no class labels are read).
@@ -180,11 +181,13 @@ class ProposalModel:
 
     def _describe(self, rgb: np.ndarray, masks: np.ndarray, out: dict,
                   labels: torch.Tensor, rgb_grid: torch.Tensor) -> np.ndarray:
-        """Features of the final ``masks``: the encoder's, or pooled over ``labels``."""
-        if self.encoder is not None:
-            from ecl_agent.object_encoder import describe
-            return describe(self.encoder, rgb, masks)
-        return self._features(out, labels, len(masks), rgb_grid)
+        """Features of the final ``masks``: pooled over ``labels``, plus the object
+        encoder's embedding of their crops (its own directions) when there is one."""
+        pooled = self._features(out, labels, len(masks), rgb_grid)
+        if self.encoder is None:
+            return pooled
+        from ecl_agent.object_encoder import describe
+        return pooled + describe(self.encoder, rgb, masks)
 
     @torch.no_grad()
     def __call__(self, rgb) -> Proposals:
@@ -236,7 +239,7 @@ class ProposalModel:
             ids = ids[1:]
         else:
             labels = labels + 1                                  # no background pixels
-        out, rgb_grid = self._forward(rgb) if self.encoder is None else (None, None)
+        out, rgb_grid = self._forward(rgb)
         n = len(ids)
         masks = instance[None] == ids[:, None, None]
         features = self._describe(rgb, masks, out, torch.from_numpy(labels.astype(np.int64)),
@@ -246,8 +249,8 @@ class ProposalModel:
 
 def descriptor_identity(encoder_dir=None) -> dict:
     """Which descriptor a proposal model's features are: ``{"kind": "pooled"}``, or
-    ``{"kind": "encoder", "sha256": ...}`` of the object encoder's checkpoint. A concept
-    model stores it and is refused features of another descriptor."""
+    ``{"kind": "pooled+encoder", "sha256": ...}`` with the object encoder's checkpoint.
+    A concept model stores it and is refused features of another descriptor."""
     if encoder_dir is None:
         return {"kind": "pooled"}
     from ecl_agent.object_encoder import CHECKPOINT as ECK
@@ -255,7 +258,7 @@ def descriptor_identity(encoder_dir=None) -> dict:
     path = Path(encoder_dir) / f"{ECK}.pt"
     if not path.exists():
         raise FileNotFoundError(f"{encoder_dir}: no object encoder ({ECK}.pt) there")
-    return {"kind": "encoder", "sha256": sha256_file(path)}
+    return {"kind": "pooled+encoder", "sha256": sha256_file(path)}
 
 
 def load_for(descriptor: dict, proposals_dir, encoder_dir=None) -> "ProposalModel":
@@ -281,7 +284,8 @@ def checkpoint_key(proposals_dir, encoder_dir=None) -> list:
     ck = Path(proposals_dir) / f"{CHECKPOINT}.pt"
     key = [ck.stat().st_mtime_ns, ck.stat().st_size]
     if encoder_dir is not None:
-        key.append(descriptor_identity(encoder_dir)["sha256"])
+        ident = descriptor_identity(encoder_dir)
+        key += [ident["kind"], ident["sha256"]]
     return key
 
 

@@ -34,32 +34,24 @@ def test_a_crop_frames_its_mask_with_the_context_margin():
     assert torch.allclose(crop[0, 0][mask], torch.ones(1)) and crop[0, 1].max() == 0
 
 
-def test_mask_geometry_matches_the_pooled_descriptors_geometry():
-    rng = np.random.default_rng(0)
-    inst = np.zeros((48, 40), np.int64)
-    for k in range(1, 4):
-        y, x = rng.integers(0, 30, 2)
-        inst[y:y + 8 + k, x:x + 5 * k] = k
-    ids = np.unique(inst)[1:]
-    masks = inst[None] == ids[:, None, None]
-    want = pn.label_geometry(torch.from_numpy(inst), len(ids))
-    assert torch.allclose(oe.mask_geometry(masks), want, atol=1e-6)
-
-
-def test_a_feature_keeps_geometry_and_cues_in_their_own_directions():
+def test_the_embedding_takes_only_directions_the_pooled_descriptor_and_cues_leave_free():
     enc = oe.build_encoder(SMALL).eval()
     rgb = np.full((64, 64, 3), 90, np.uint8)
     masks = np.concatenate([square_mask(), square_mask(box=(40, 40, 60, 62))])
     feats = oe.describe(enc, rgb, masks)
     assert feats.shape == (2, 1024)
-    geo = proposal_geometry(torch.from_numpy(feats))       # read back as the paper recipe does
-    assert torch.allclose(geo, oe.mask_geometry(masks), atol=1e-5)
+    widths = pn.ENCODER_WIDTHS + (pn.DECODER_WIDTHS[-1],)
+    pooled = pn.orthonormal_lift(pn.descriptor_dim(widths), 1024)
+    assert torch.allclose(torch.from_numpy(feats) @ pooled.T, torch.zeros(2, len(pooled)),
+                          atol=1e-5)
     assert np.allclose(mc.read_cues(feats), 0, atol=1e-5)
     cues = np.arange(2 * mc.CUE_DIM, dtype=np.float32).reshape(2, mc.CUE_DIM)
     with_cues = mc.with_cues(feats, cues)
     assert np.allclose(mc.read_cues(with_cues), cues, atol=1e-4)
     embed = torch.from_numpy(with_cues) @ enc.lift.T        # the embedding is untouched
     assert torch.allclose(embed, enc(oe.proposal_crops(rgb, masks, SMALL)), atol=1e-5)
+    with pytest.raises(ValueError, match="directions of the feature are free"):
+        oe.feature_lift(700)
 
 
 def views_of_coloured_objects(n_keys=12, views=3, seed=0) -> dict:
@@ -135,11 +127,12 @@ def test_a_proposal_model_with_an_encoder_describes_with_it(tmp_path):
     inst = square_mask()[0].astype(np.int32) * 3
     pooled = ProposalModel.load(tmp_path / "props").oracle(rgb, inst)
     crop = ProposalModel.load(tmp_path / "props", tmp_path / "enc").oracle(rgb, inst)
-    want = oe.describe(oe.load_encoder(tmp_path / "enc"), rgb, inst[None] == 3)
-    assert np.allclose(crop.features, want, atol=1e-6)
-    assert not np.allclose(pooled.features, crop.features)
+    want = pooled.features + oe.describe(oe.load_encoder(tmp_path / "enc"), rgb, inst[None] == 3)
+    assert np.allclose(crop.features, want, atol=1e-6)        # pooled + the crop embedding
+    geo = proposal_geometry(torch.from_numpy(crop.features))  # read as the paper recipe does
+    assert torch.allclose(geo, proposal_geometry(torch.from_numpy(pooled.features)), atol=1e-5)
     ident = descriptor_identity(tmp_path / "enc")
-    assert ident["kind"] == "encoder" and len(ident["sha256"]) == 64
+    assert ident["kind"] == "pooled+encoder" and len(ident["sha256"]) == 64
     assert load_for(ident, tmp_path / "props", tmp_path / "enc").encoder is not None
     assert load_for({"kind": "pooled"}, tmp_path / "props", tmp_path / "enc").encoder is None
     with pytest.raises(ValueError, match="retrain the concepts"):
