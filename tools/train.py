@@ -23,9 +23,9 @@ from tools.commands import add_command
 # proposals 55 % grounding against 59 %), the parser 1500 (exact match on generated
 # phrasings 91.2 % against 88.6 % at 450), concepts at the command's default (2000
 # steps measured 53.6 % grounding against 55.8 %).
-# The object encoder (crops, contrast between views) gives every concept recipe its
-# features; the paper's recipe (concepts_paper, agent ecl-paper-recipe) trains beside the
-# propagated one at the paper budget only.
+# The object encoder (crops; contrast between views plus program words along the instance
+# id) adds to the propagated recipe's features; the paper's recipe (concepts_paper, agent
+# ecl-paper-recipe) trains beside it on pooled features, at the paper budget only.
 DEMO_STEPS = {"parser": 300, "depth": 400, "depth_supervised": 300, "proposals": 800,
               "encoder": 300, "concepts": 500}
 PAPER_STEPS = {"parser": 1500, "depth": 6000, "depth_supervised": 6000, "proposals": 6000,
@@ -105,8 +105,11 @@ def _plan(data: Path, out: Path, steps: dict) -> list[tuple[str, str, list[str],
                             "--steps", str(steps["depth"])], ()),
         ("proposals", "proposals", ["--data", str(data), "--out", str(out / "proposals"),
                                     "--steps", str(steps["proposals"])], ()),
+        # the object encoder with program words along the instance id (the propagated
+        # recipe's tracker; valid_unseen grounding on ground-truth masks 70.7 % against
+        # 66.6 % pooled alone, on predicted proposals 43.2 % against 43.8 %)
         ("encoder", "encoder", ["--data", str(data), "--out", str(out / "encoder"),
-                                "--steps", str(steps["encoder"])], ()),
+                                "--words", "1.0", "--steps", str(steps["encoder"])], ()),
         # the best-measured recipe (ecl_agent.concept_propagation), with metric cues from
         # the self-supervised depth just trained; `ecl train concepts` alone keeps the
         # paper's recipe as its default
@@ -124,11 +127,11 @@ def _plan(data: Path, out: Path, steps: dict) -> list[tuple[str, str, list[str],
                                        "--steps", str(steps["depth_supervised"])], ()),
         ("parser", "parser", ["--out", str(out / "parser"), "--steps", str(steps["parser"])], ()),
     ]
-    if "concepts_paper" in steps:
+    if "concepts_paper" in steps:   # pooled features: the encoder learned the tracker's words
         plan.append(("concepts_paper", "concepts", [
             "--recipe", "paper", "--data", str(data), "--out", str(out / "concepts_paper"),
-            "--proposals-dir", str(out / "proposals"), "--encoder-dir", str(out / "encoder"),
-            "--steps", str(steps["concepts_paper"])], ("proposals", "encoder")))
+            "--proposals-dir", str(out / "proposals"),
+            "--steps", str(steps["concepts_paper"])], ("proposals",)))
     return plan
 
 

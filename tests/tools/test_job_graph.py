@@ -81,5 +81,7 @@ def test_train_all_waits_concepts_and_prior_for_the_models_they_read():
     assert budget_steps("paper", 1.0)["proposals"] == 6000
     paper = {name: after for name, _, _, after in _plan(Path("D"), Path("O"),
                                                          budget_steps("paper", 1.0))}
-    assert set(paper["concepts_paper"]) == {"proposals", "encoder"}  # the paper's recipe
+    assert set(paper["concepts_paper"]) == {"proposals"}   # the paper's recipe: no tracker
+    argv = {name: a for name, _, a, _ in _plan(Path("D"), Path("O"), budget_steps("paper", 1.0))}
+    assert "--encoder-dir" in argv["concepts"] and "--encoder-dir" not in argv["concepts_paper"]
     assert budget_steps("demo", 0.5)["depth"] == 200
