@@ -29,8 +29,10 @@ vocabulary, on a linear head). This carries a word along the simulator's instanc
 the privileged tracker of the propagated recipe, so only that recipe may use such an
 encoder; the contrast-only encoder is label-free and tracker-free.
 
-The encoder is stored beside the proposal network (``proposals/encoder.pt``): a
-proposal module with an encoder describes its proposals with it.
+The encoder is a module of its own (``MODELS/encoder/encoder.pt``). A concept model
+trained on its features names it by hash (:func:`ecl_agent.proposals.descriptor_identity`),
+and the agent then loads it beside the proposal network
+(:func:`ecl_agent.registry.load_proposals`).
 """
 
 from __future__ import annotations

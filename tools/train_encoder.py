@@ -26,7 +26,8 @@ def add_arguments(p) -> None:
         else:
             p.add_argument(flag, type=type(value), default=value,
                            help=f"{help_} (default {value})")
-    p.add_argument("--threads", type=int, default=2, help="torch threads")
+    p.add_argument("--threads", type=int, default=1,
+                   help="torch threads (1: train all runs modules side by side)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
