@@ -252,7 +252,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     from tools import generate_cmd, replay_cmd, view_cmd
     add_command(sub, "generate", "scripted-expert demonstrations",
-                generate_cmd.add_generate_arguments, func=generate_cmd.cmd_generate)
+                generate_cmd.add_generate_arguments, func=generate_cmd.run_generate)
     add_command(sub, "replay", "replay trajectories and check frames match",
                 replay_cmd.add_replay_arguments, func=replay_cmd.cmd_replay)
     from tools import dataset_cmd

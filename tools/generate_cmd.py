@@ -94,13 +94,18 @@ def cmd_bench_generate(args) -> dict:
     return result
 
 
+def run_generate(args) -> int:
+    """``ecl generate``: :func:`cmd_generate`, exit status 1 when an episode crashed (the
+    summary names them; a rerun retries them)."""
+    return 0 if cmd_generate(args)["crashed"] == 0 else 1
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python -m tools.generate_cmd ...`` (the arguments of ``ecl generate``)."""
     import argparse
     ap = argparse.ArgumentParser(prog="python -m tools.generate_cmd")
     add_generate_arguments(ap)
-    summary = cmd_generate(ap.parse_args(argv))
-    return 0 if summary["crashed"] == 0 else 1
+    return run_generate(ap.parse_args(argv))
 
 
 if __name__ == "__main__":

@@ -29,7 +29,7 @@ def synthetic(monkeypatch):
 def test_generate_flags_and_defaults():
     a = build_parser().parse_args(["generate", "--split", "valid_seen", "--episodes", "3",
                                    "--out", "D"])
-    assert a.func is generate_cmd.cmd_generate
+    assert a.func is generate_cmd.run_generate
     assert (a.split, a.episodes, a.out) == ("valid_seen", 3, "D")
     assert (a.workers, a.seed, a.executor, a.width, a.height) == (2, 0, "local", 300, 300)
     assert (a.rgb_format, a.max_attempts) == ("png", 10)
@@ -63,6 +63,8 @@ def test_generate_text_names_each_crashed_episode(tmp_path, capsys, synthetic):
             "--no-progress"]
     assert generate_cmd.main(argv) == 1  # python -m tools.generate_cmd: a crash is exit 1
     out = capsys.readouterr().out
+    assert main(["generate", *argv]) == 1      # and so is `ecl generate` (it exited 0)
+    assert "crashed episode 1 (" in capsys.readouterr().out
     lines = {line.split()[0]: line.split(None, 1)[1] for line in out.splitlines()
              if not line.startswith("crashed episode")}
     assert list(lines)[:len(generate_cmd.SUMMARY_KEYS)] == list(generate_cmd.SUMMARY_KEYS)
