@@ -427,8 +427,8 @@ def train_propagated(data, out, *, proposals_dir, variant: str = "words", steps:
     * ``depth_dir``: a trained depth run; the features then carry metric cues from its
       predicted depth (:mod:`ecl_agent.metric_cues`), and so must they at inference
       (``config["metric_cues"]``);
-    * ``encoder_dir``: features from that object encoder instead of the proposal
-      network's pooled maps (``config["descriptor"]`` names it; inference must match).
+    * ``encoder_dir``: that object encoder's embedding is added to the pooled features
+      (``config["descriptor"]`` names it; inference must match).
 
     Deterministic given ``seed``, and resumable: every ``checkpoint_every`` steps the
     checkpoint keeps the optimiser, schedule, sampling state and the current (pseudo-)

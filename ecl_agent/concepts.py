@@ -527,9 +527,9 @@ def train_concepts(data, out, *, proposals_dir, variant: str = "words",
                    cache: dict | None = None, encoder_dir=None) -> dict:
     """Train (or resume) the concept learner; writes ``out/concepts.pt``.
 
-    ``encoder_dir``: features from that object encoder (:mod:`ecl_agent.object_encoder`)
-    instead of the proposal network's pooled maps; the checkpoint's ``descriptor`` says
-    which, and inference must use the same.
+    ``encoder_dir``: that object encoder's embedding (:mod:`ecl_agent.object_encoder`) is
+    added to the pooled features; the checkpoint's ``descriptor`` says which, and
+    inference must use the same.
 
     ``proposals``: features of the network's proposals or of ground-truth instance
     masks. The first ``warmup`` fraction of the steps uses :func:`cooccurrence_mse`

@@ -50,6 +50,7 @@ from tqdm import tqdm
 
 from ecl_agent import checkpoint
 from ecl_agent import proposal_net as pn
+from ecl_agent.schedules import warmup_cosine
 
 CHECKPOINT = "encoder"
 FEATURE_DIM = pn.FEATURE_DIM
@@ -98,24 +99,18 @@ class EncoderConfig:
 # Crops
 # --------------------------------------------------------------------------------------
 
-def mask_boxes(masks: np.ndarray, profiles: tuple | None = None) -> np.ndarray:
+def mask_boxes(masks: np.ndarray) -> np.ndarray:
     """float32 [N, 4] (x0, y0, x1, y1) pixel boxes of bool masks [N, H, W] (x1, y1
-    exclusive); an empty mask gets the whole frame. ``profiles``: :func:`mask_profiles`
-    of the masks, when already computed."""
+    exclusive); an empty mask gets the whole frame."""
     masks = np.asarray(masks, dtype=bool)
     n, h, w = masks.shape
-    rows, cols = profiles if profiles is not None else mask_profiles(masks)
+    rows, cols = masks.any(2), masks.any(1)
     boxes = np.tile(np.array([0, 0, w, h], np.float32), (n, 1))
     for k in range(n):
         ys, xs = np.flatnonzero(rows[k]), np.flatnonzero(cols[k])
         if len(ys):
             boxes[k] = (xs[0], ys[0], xs[-1] + 1, ys[-1] + 1)
     return boxes
-
-
-def mask_profiles(masks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(pixels per row int [N, H], pixels per column int [N, W]) of bool masks."""
-    return np.count_nonzero(masks, axis=2), np.count_nonzero(masks, axis=1)
 
 
 def square_windows(boxes: np.ndarray, margin: float, scale: float = 1.0) -> np.ndarray:
@@ -129,12 +124,11 @@ def square_windows(boxes: np.ndarray, margin: float, scale: float = 1.0) -> np.n
 
 
 def proposal_crops(rgb: np.ndarray, masks: np.ndarray, config: EncoderConfig,
-                   scale: float = 1.0, boxes: np.ndarray | None = None) -> torch.Tensor:
+                   scale: float = 1.0) -> torch.Tensor:
     """Float crops [N, 4, crop*scale, crop*scale] in [0, 1] (RGB, mask) of the proposals
     ``masks`` bool [N, H, W] of one frame ``rgb`` uint8 [H, W, 3]. ``scale`` > 1 widens
     the window and the output alike (the same pixels per side), for training shifts.
-    Bilinear, zeros outside the frame; the cost grows with the crops, not the frame.
-    ``boxes``: :func:`mask_boxes` of the masks, when already computed."""
+    Bilinear, zeros outside the frame; the cost grows with the crops, not the frame."""
     masks = np.asarray(masks, dtype=bool)
     if masks.ndim != 3 or masks.shape[1:] != rgb.shape[:2]:
         raise ValueError(f"masks: expected [N, {rgb.shape[0]}, {rgb.shape[1]}], "
@@ -144,8 +138,7 @@ def proposal_crops(rgb: np.ndarray, masks: np.ndarray, config: EncoderConfig,
     if len(masks) == 0:
         return torch.zeros(0, 4, size, size)
     rgb = np.ascontiguousarray(rgb)
-    boxes = mask_boxes(masks) if boxes is None else boxes
-    for k, (cx, cy, side) in enumerate(square_windows(boxes, config.margin, scale)):
+    for k, (cx, cy, side) in enumerate(square_windows(mask_boxes(masks), config.margin, scale)):
         step = side / size                    # source pixels per crop pixel
         m = np.array([[step, 0, cx - side / 2 + 0.5 * step - 0.5],
                       [0, step, cy - side / 2 + 0.5 * step - 0.5]], np.float64)
@@ -244,7 +237,7 @@ def describe(encoder: ObjectEncoder, rgb: np.ndarray, masks: np.ndarray) -> np.n
     masks = np.asarray(masks, dtype=bool)
     if len(masks) == 0:
         return np.zeros((0, FEATURE_DIM), np.float32)
-    crops = proposal_crops(rgb, masks, encoder.config, boxes=mask_boxes(masks))
+    crops = proposal_crops(rgb, masks, encoder.config)
     return encoder.features(crops).numpy().astype(np.float32)
 
 
@@ -340,7 +333,8 @@ def sample_pairs(groups: list[np.ndarray], batch: int, rng: np.random.Generator,
     picks = rng.choice(len(groups), size=min(batch, len(groups)), replace=False)
     if prefer is not None and len(prefer):
         half = rng.choice(prefer, size=min(batch // 2, len(prefer)), replace=False)
-        rest = [k for k in picks if k not in set(half)][:batch - len(half)]
+        taken = set(half.tolist())
+        rest = [k for k in picks if k not in taken][:batch - len(half)]
         picks = np.concatenate([half, np.asarray(rest, dtype=half.dtype)])
     a, b = [], []
     for k in picks:
@@ -390,7 +384,7 @@ def train_encoder(data, out, config: EncoderConfig = EncoderConfig(), *,
     torch.manual_seed(config.seed)
     enc = build_encoder(config)
     opt = torch.optim.AdamW(enc.parameters(), lr=config.lr, weight_decay=1e-4)
-    sched = torch.optim.lr_scheduler.LambdaLR(opt, _warmup_cosine(config.steps))
+    sched = warmup_cosine(opt, config.steps)
     start, history = 0, []
     prev = checkpoint.latest(out, CHECKPOINT)
     if prev is not None:
@@ -442,14 +436,3 @@ def train_encoder(data, out, config: EncoderConfig = EncoderConfig(), *,
             "instances": len(groups), "seconds": round(time.time() - t0, 1),
             "checkpoint": str(out / f"{CHECKPOINT}.pt")}
 
-
-def _warmup_cosine(total: int, warmup: float = 0.05):
-    """LR factor: linear warm-up over ``warmup`` of the steps, then cosine to zero (no
-    division by zero for any ``total`` >= 1)."""
-    w = max(1, int(round(total * warmup)))
-
-    def factor(step: int) -> float:
-        if step < w:
-            return (step + 1) / w
-        return float(0.5 * (1 + np.cos(np.pi * min(1.0, (step - w) / max(1, total - w)))))
-    return factor

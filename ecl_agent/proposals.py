@@ -155,8 +155,8 @@ class ProposalModel:
 
     @classmethod
     def load(cls, run_dir, encoder_dir=None) -> "ProposalModel":
-        """The proposal network of ``run_dir``; its features come from the object encoder
-        of ``encoder_dir`` when given, else from the network's pooled maps."""
+        """The proposal network of ``run_dir``; with ``encoder_dir``, that object encoder's
+        embedding is added to the features pooled from the network's maps."""
         ckpt = checkpoint.load(Path(run_dir) / f"{CHECKPOINT}.pt")
         net = pn.build_net()
         net.load_state_dict(ckpt["model"])
@@ -270,12 +270,13 @@ def load_for(descriptor: dict, proposals_dir, encoder_dir=None) -> "ProposalMode
     if encoder_dir is None or not Path(encoder_dir).is_dir():
         raise FileNotFoundError(f"the concept model was trained on object-encoder features; "
                                 f"no encoder directory {encoder_dir}")
-    have = descriptor_identity(encoder_dir)
-    if have != descriptor:
-        raise ValueError(f"{encoder_dir}: object encoder {have.get('sha256', '')[:12]} is not "
-                         f"the one the concept model was trained on "
-                         f"({descriptor.get('sha256', '')[:12]}); retrain the concepts")
-    return ProposalModel.load(proposals_dir, encoder_dir)
+    model = ProposalModel.load(proposals_dir, encoder_dir)
+    if model.descriptor != descriptor:
+        raise ValueError(f"{encoder_dir}: object encoder "
+                         f"{model.descriptor.get('sha256', '')[:12]} is not the one the "
+                         f"concept model was trained on ({descriptor.get('sha256', '')[:12]}); "
+                         "retrain the concepts")
+    return model
 
 
 def checkpoint_key(proposals_dir, encoder_dir=None) -> list:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 
@@ -23,3 +24,15 @@ def one_cycle(opt: torch.optim.Optimizer, max_lr: float, total_steps: int,
         pct_start = (total_steps - 1.0) / total_steps
     return torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=max_lr, total_steps=total_steps,
                                                pct_start=pct_start)
+
+
+def warmup_cosine(opt: torch.optim.Optimizer, total_steps: int, warmup: float = 0.05):
+    """Linear warm-up over ``warmup`` of the steps, then cosine to zero, for any
+    ``total_steps`` >= 1 (the object encoder's schedule)."""
+    w = max(1, int(round(total_steps * warmup)))
+
+    def factor(step: int) -> float:
+        if step < w:
+            return (step + 1) / w
+        return float(0.5 * (1 + np.cos(np.pi * min(1.0, (step - w) / max(1, total_steps - w)))))
+    return torch.optim.lr_scheduler.LambdaLR(opt, factor)

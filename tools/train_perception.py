@@ -111,7 +111,7 @@ def add_concepts_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParse
                    help="trained depth run: features carry metric cues (size, height) from "
                         "its predicted depth; the agent must then use that depth too")
     p.add_argument("--encoder-dir", default=None,
-                   help="trained object encoder run: proposal features come from it "
+                   help="trained object encoder run: its embedding joins the proposal features "
                         "(the agent then loads MODELS/encoder too)")
     p.add_argument("--threads", type=int, default=1, help="torch threads")
     _add_seed_and_progress(p, "random seed")
