@@ -1,10 +1,11 @@
 """The evaluation harness: any agent, any split, ALFRED's limits, one record per episode.
 
-An evaluation *episode* is fixed by (split, index): its scene is the split's
-``index % n``-th scene and its task is sampled from a seed derived from both, retried
-until the scripted expert solves it, so every agent meets the same tasks and the
-expert's action count L* (for the path-length-weighted metrics) is known. The
-instruction comes from the split's grammar (unseen splits use unseen phrasings).
+An evaluation *episode* is fixed by (split, index) (:func:`ecl_sim.episodes.make_episode`,
+re-exported here): its scene is the split's ``index % n``-th scene and its task is
+sampled from a seed derived from both, retried until the scripted expert solves it, so
+every agent meets the same tasks and the expert's action count L* (for the
+path-length-weighted metrics) is known. The instruction comes from the split's grammar
+(unseen splits use unseen phrasings).
 
 :func:`run_episode` drives an agent (see :mod:`ecl_sim.agent`) through one episode and
 returns a plain record (the metric fields of :mod:`ecl_sim.metrics` plus the action
@@ -17,7 +18,6 @@ this module never imports an agent package.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import time
@@ -31,76 +31,11 @@ from ecl_sim import error_modes, metrics, pool
 from ecl_sim.actions import INTERACTION, ActionError, action_name
 from ecl_sim.error_modes import FAILED_RUNS
 from ecl_sim.agent import EpisodeStart, agent_view, check_agent
+from ecl_sim.episodes import (BENCHMARK_VERSION, MAX_TASK_ATTEMPTS, Episode,  # noqa: F401
+                              EpisodeUnavailable, episode_seed, make_episode)
 from ecl_sim.files import write_text_atomic
 
-MAX_TASK_ATTEMPTS = 10
 EVAL_SIZE = 160
-# The episode definition's version: it changes whenever (split, index) would give another
-# episode. 2: no goal condition may be met at the start (1 rejected only solved tasks).
-BENCHMARK_VERSION = 2
-
-
-class EpisodeUnavailable(RuntimeError):
-    """No task of this episode's scene could be solved by the expert."""
-
-
-@dataclass(frozen=True)
-class Episode:
-    """One benchmark episode: everything an evaluation needs to replay it exactly."""
-
-    split: str
-    index: int
-    scene_id: str
-    seed: int
-    task: dict
-    instruction: str
-    step_instructions: tuple[str, ...]
-    expert_steps: int
-    goal_total: int
-
-
-def episode_seed(split: str, index: int, attempt: int) -> int:
-    h = hashlib.sha256(f"ecl-sim-eval/{split}/{int(index)}/{int(attempt)}".encode())
-    return int.from_bytes(h.digest()[:4], "big") & 0x7FFFFFFF
-
-
-def make_episode(env, split: str, index: int) -> Episode:
-    """Sample episode ``index`` of ``split`` and solve it with the expert in ``env``."""
-    from ecl_sim.expert import ExpertFailure, run_expert
-    from ecl_sim.language import describe
-    from ecl_sim.programs import build_program
-    from ecl_sim.splits import list_scenes, load_scene
-    from ecl_sim.tasks import knife_class, sample_task
-
-    scenes = list_scenes(split)
-    scene_id = scenes[index % len(scenes)]
-    spec = load_scene(scene_id)
-    reasons = []
-    for attempt in range(MAX_TASK_ATTEMPTS):
-        seed = episode_seed(split, index, attempt)
-        task = sample_task(spec, np.random.default_rng(seed))
-        if task is None:
-            break
-        _, info = env.reset(seed=seed, options={"spec": spec, "task": task})
-        if info["privileged"]["goal_conditions"][0] > 0:  # the settled world already counts
-            reasons.append("a goal condition met at the start")
-            continue
-        try:
-            result = run_expert(env, task)
-        except ExpertFailure as e:
-            reasons.append(e.reason)
-            continue
-        if not result["success"]:
-            reasons.append("goal not met")
-            continue
-        program = build_program(task, knife=knife_class(spec) or "Knife")
-        language = describe(task, program, np.random.default_rng([seed, 2]), split=split,
-                            scene=spec)  # names and landmarks that fit this room
-        return Episode(split, index, scene_id, seed, task, language["task_desc"],
-                       tuple(language["high_descs"]), int(result["steps"]),
-                       int(result["goal_total"]))
-    raise EpisodeUnavailable(f"{split} episode {index} ({scene_id}): no solvable task "
-                             f"({', '.join(reasons) or 'no feasible task'})")
 
 
 def _step_entry(action: dict, info: dict) -> dict:

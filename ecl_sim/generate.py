@@ -3,7 +3,8 @@
 ``generate(split, episodes, out, workers)`` fills ``<out>/<split>/`` with ``episodes``
 trajectories. It is deterministic and resumable:
 
-* **Episodes and seeds.** Episode ``k`` of split ``S`` uses scene
+* **Episodes and seeds.** An episode is what :mod:`ecl_sim.episodes` defines, with
+  the generator's seed stream: episode ``k`` of split ``S`` uses scene
   ``list_scenes(S)[k % n]``. Its attempt ``j`` (0, 1, ...) uses the seed
   :func:`episode_seed` ``(S, k, j, seed)``: the task is ``sample_task(spec,
   np.random.default_rng(seed))``, the language generator draws from
@@ -40,7 +41,6 @@ The summary (also what ``ecl generate --json`` prints) is described in :func:`ge
 
 from __future__ import annotations
 
-import hashlib
 import json
 import math
 import os
@@ -57,25 +57,16 @@ import numpy as np
 
 from ecl_sim import alfred_format as af
 from ecl_sim import dataset as ds
-from ecl_sim import pool
+from ecl_sim import episodes, pool
+from ecl_sim.episodes import Rejected
 
 DEFAULT_MAX_ATTEMPTS = 10
 DEFAULT_SIZE = 300  # ALFRED's frame size: its mask decoder assumes it
 
 
-class Rejected(Exception):
-    """An attempt that yields no demonstration; ``reason`` is a short, countable string."""
-
-    def __init__(self, reason: str, expert_ran: bool = True, detail: str = ""):
-        super().__init__(f"{reason}: {detail}" if detail else reason)
-        self.reason = reason
-        self.expert_ran = expert_ran
-
-
 def episode_seed(split: str, episode: int, attempt: int, seed: int = 0) -> int:
     """The seed of attempt ``attempt`` of episode ``episode`` (31-bit, from sha256)."""
-    h = hashlib.sha256(f"ecl-sim/{split}/{int(seed)}/{int(episode)}/{int(attempt)}".encode())
-    return int.from_bytes(h.digest()[:4], "big") & 0x7FFFFFFF
+    return episodes.generation_rule(seed).attempt_seed(split, episode, attempt)
 
 
 @dataclass(frozen=True)
@@ -235,85 +226,88 @@ class EnvProducer:
         return self._specs[scene_id]
 
     def attempt(self, job: Job, attempt: int, seed: int) -> tuple[Path, dict]:
-        from ecl_sim.expert import ExpertFailure, run_expert
-        from ecl_sim.language import describe
-        from ecl_sim.programs import build_program
-        from ecl_sim.tasks import knife_class, sample_task
-
+        """One attempt of ``job``'s episode (:mod:`ecl_sim.episodes`), recorded as it
+        runs; raises :class:`Rejected` when it yields no demonstration."""
         spec = self._spec(job.scene_id)
-        task = sample_task(spec, np.random.default_rng(seed))
-        if task is None:
-            raise Rejected("no feasible task", expert_ran=False, detail=job.scene_id)
+        rule = episodes.generation_rule(job.seed)
+        prepared = episodes.prepare(spec, job.split, seed, rule)
         scene = _scene_keys(spec)
-        path = trajectory_path(task, scene, seed)
-        tid = path.split("/")[1]
-        program = build_program(task, knife=knife_class(spec) or "Knife")
+        path = trajectory_path(prepared.task, scene, seed)
+        rec = TrajectoryRecorder(Path(job.out) / job.split, path, self.width, self.height,
+                                 self.rgb_format)
+        live = _LiveLog(rec, job, path.split("/")[1], prepared.language, self)
         try:
-            language = describe(task, program, np.random.default_rng([seed, 1]), split=job.split,
-                                scene=spec)  # names and landmarks that fit this room
-        except Exception as e:  # the generator is still being finished: count, do not crash
-            raise Rejected("language error", expert_ran=False,
-                           detail=f"{type(e).__name__}: {e}") from None
-        env = self.env
-        obs, info = env.reset(seed=seed, options={"spec": spec, "task": task})
-        split_dir = Path(job.out) / job.split
-        rec = TrajectoryRecorder(split_dir, path, self.width, self.height, self.rgb_format)
-        rrd = None
-        try:
-            if job.record:
-                rrd = _open_recording(job, tid, language["task_desc"], self.width, self.height)
-                rrd[0].log_step(0, obs, info)
-            rec.frame(obs, info["privileged"]["agent"])
-            last: dict = {"info": info}
-            descs = language["high_descs"]
-
-            def on_step(action, obs, info, sg):
-                rec.step(action, sg, info["success"], info["error"],
-                         info["privileged"]["target"])
-                last["info"] = info
-                if rec.stop is not None:  # its view is the last frame's: not stored again
-                    return
-                rec.frame(obs, info["privileged"]["agent"])
-                if rrd:
-                    rrd[0].log_step(len(rec.low_actions), obs, info, action=action["action"],
-                                    subgoal=descs[sg] if sg < len(descs) else "Stop")
-
-            try:
-                result = run_expert(env, task, on_step)
-            except ExpertFailure as e:
-                raise Rejected(e.reason, detail=str(e)) from None
-            if not result["success"]:
-                raise Rejected("goal not met",
-                               detail=f"{result['goal_met']}/{result['goal_total']}")
-            if [sg for sg in result["program"]] != program:
-                raise RuntimeError("the expert's program differs from build_program's")
-            priv = last["info"]["privileged"]
-            state = priv["state"]
-            extras = {
-                "final_state": state,
-                "final_state_sha256": ds.state_hash(state),
-                "start_state_sha256": ds.state_hash(env.unwrapped.start_state),
-                "instance_table": {str(k): list(v) for k, v in sorted(priv["instances"].items())},
-            }
-            extras["renderer"] = "egl" if self.egl else "tiny"
-            tmp, entry = rec.finish(task=task, split=job.split, seed=seed,
-                                    episode=job.episode, attempt=attempt, scene=scene,
-                                    program=program, language=language,
-                                    goal_conditions=(result["goal_met"], result["goal_total"]),
-                                    objects=_object_poses(spec), extras=extras)
-            if rrd:
-                rrd[0].close()
-                entry["_recording"] = (str(rrd[1]), str(rrd[2]))
-                rrd = None
+            result = episodes.solve(self.env, spec, prepared, rule, on_reset=live.reset,
+                                    on_step=live.step)
+            tmp, entry = rec.finish(
+                task=prepared.task, split=job.split, seed=seed, episode=job.episode,
+                attempt=attempt, scene=scene, program=prepared.program,
+                language=prepared.language,
+                goal_conditions=(result["goal_met"], result["goal_total"]),
+                objects=_object_poses(spec), extras=self._extras(live.info))
+            live.close_recording(entry)
             return tmp, entry
         except BaseException:
             rec.abort()
-            if rrd:
-                try:
-                    rrd[0].close()
-                finally:
-                    Path(rrd[1]).unlink(missing_ok=True)
+            live.discard_recording()
             raise
+
+    def _extras(self, info: dict) -> dict:
+        """``ecl_meta.json``'s privileged fields, from the last step's info."""
+        priv = info["privileged"]
+        state = priv["state"]
+        return {"final_state": state,
+                "final_state_sha256": ds.state_hash(state),
+                "start_state_sha256": ds.state_hash(self.env.unwrapped.start_state),
+                "instance_table": {str(k): list(v) for k, v in sorted(priv["instances"].items())},
+                "renderer": "egl" if self.egl else "tiny"}
+
+
+class _LiveLog:
+    """The expert's steps as they happen: into the trajectory, and into a Rerun
+    recording when the job asks for one."""
+
+    def __init__(self, rec: TrajectoryRecorder, job: Job, tid: str, language: dict, producer):
+        self.rec, self.job, self.tid = rec, job, tid
+        self.descs = language["high_descs"]
+        self.instruction = language["task_desc"]
+        self.width, self.height = producer.width, producer.height
+        self.info: dict = {}
+        self.rrd = None
+
+    def reset(self, obs, info) -> None:
+        self.info = info
+        if self.job.record:
+            self.rrd = _open_recording(self.job, self.tid, self.instruction, self.width,
+                                       self.height)
+            self.rrd[0].log_step(0, obs, info)
+        self.rec.frame(obs, info["privileged"]["agent"])
+
+    def step(self, action, obs, info, sg) -> None:
+        rec = self.rec
+        rec.step(action, sg, info["success"], info["error"], info["privileged"]["target"])
+        self.info = info
+        if rec.stop is not None:  # its view is the last frame's: not stored again
+            return
+        rec.frame(obs, info["privileged"]["agent"])
+        if self.rrd:
+            self.rrd[0].log_step(len(rec.low_actions), obs, info, action=action["action"],
+                                 subgoal=self.descs[sg] if sg < len(self.descs) else "Stop")
+
+    def close_recording(self, entry: dict) -> None:
+        """Close the recording; the parent moves it into place after the commit."""
+        if self.rrd:
+            self.rrd[0].close()
+            entry["_recording"] = (str(self.rrd[1]), str(self.rrd[2]))
+            self.rrd = None
+
+    def discard_recording(self) -> None:
+        if self.rrd:
+            try:
+                self.rrd[0].close()
+            finally:
+                Path(self.rrd[1]).unlink(missing_ok=True)
+            self.rrd = None
 
 
 def _scene_keys(spec) -> dict:
@@ -577,7 +571,7 @@ def generate(split: str, episodes: int, out: str | Path, workers: int = 1, seed:
     ``expert_success_rate`` (accepted demos whose final state meets every goal
     condition, over accepted: 1.0 by construction, checked from the records),
     ``expert_success_rate_attempted`` (accepted over attempts where the expert ran,
-    i.e. excluding infeasible scenes and language errors), ``by_task_type`` /
+    i.e. excluding infeasible scenes), ``by_task_type`` /
     ``by_room_type`` (accepted by this run), ``frames``, ``bytes``, ``bytes_per_frame``
     (frame files only), ``seconds``, ``traj_per_min``, ``timing`` (see :func:`_timing_summary`), ``dataset``
     (the split's card).

@@ -157,7 +157,7 @@ def provenance(splits, module_dirs: dict[str, Path] | None = None, run: dict | N
                benchmark: int | None = None) -> dict:
     """The provenance of a result on ``splits`` made with ``module_dirs``."""
     if benchmark is None:
-        from ecl_sim.evaluation import BENCHMARK_VERSION as benchmark
+        from ecl_sim.episodes import BENCHMARK_VERSION as benchmark
     models, data = models_identity(module_dirs or {})
     return {"code": code_identity(), "benchmark": int(benchmark),
             "scenes": scenes_identity(splits), "models": models, "data": data,
