@@ -15,10 +15,12 @@ An *example* is plain data::
   cool), a scene of the split where that type is feasible, one of that scene's feasible
   tasks of the type (uniform, as :func:`ecl_sim.tasks.sample_task` does), its program
   (:func:`ecl_sim.programs.build_program` with the scene's knife, as
-  :mod:`ecl_sim.generate` does) and a goal sentence phrased for ``language_split`` --
-  all from ``numpy.random.default_rng([seed, i])``, so example ``i`` never depends on
+  :mod:`ecl_sim.generate` does) and a goal sentence phrased for ``language_split`` in
+  that scene's room (its :func:`~ecl_sim.language_rooms.scene_summary`, as the
+  benchmark's instructions are: no "kitchen island" where there is none) -- all from ``numpy.random.default_rng([seed, i])``, so example ``i`` never depends on
   how many others are generated. :func:`cached_examples` stores them as JSON, keyed by
-  the arguments and a hash of the grammar's source, so an edited grammar regenerates.
+  the arguments and a hash of the grammar's sources (:func:`grammar_sources`), so an
+  edited grammar regenerates.
 * Out-of-domain examples (:func:`negative_texts`) teach the parser's in-domain head
   what is *not* a household goal: catalog nouns replaced by objects the catalog lacks,
   random word salad in other languages, random characters.
@@ -55,7 +57,7 @@ HUMAN_SOURCES: tuple[str, ...] = ("human", "refined", "paraphrase")
 DEFAULT_TRAIN_EXAMPLES = 20000
 DEFAULT_HELDOUT_EXAMPLES = 2000
 TRAIN_CATALOG_SHARE = 0.25  # share of training examples drawn from catalog_tasks()
-GENERATOR_VERSION = "3"  # part of the cache key of generated examples
+GENERATOR_VERSION = "4"  # part of the cache key of generated examples
 
 
 # --------------------------------------------------------------------------------------
@@ -73,6 +75,7 @@ class _SceneTasks:
         self._cache: dict[str, tuple[dict[str, list[dict]], str]] = {}
         self._with: dict[str, list[str]] = {}
         self._where: dict[str, dict[str, list[str]]] = {}
+        self._summary: dict[str, dict] = {}
 
     def locations(self, scene_id: str) -> dict[str, list[str]]:
         """{object class: classes of the receptacles its instances start in} of a scene."""
@@ -97,6 +100,7 @@ class _SceneTasks:
     def get(self, scene_id: str) -> tuple[dict[str, list[dict]], str]:
         """({task_type: [feasible tasks]}, knife class) of one scene."""
         if scene_id not in self._cache:
+            from ecl_sim.language_rooms import scene_summary
             from ecl_sim.splits import load_scene
             from ecl_sim.tasks import knife_class
             spec = load_scene(scene_id)
@@ -104,7 +108,14 @@ class _SceneTasks:
             for task in feasible_tasks(spec):
                 by_type.setdefault(task["task_type"], []).append(task)
             self._cache[scene_id] = (by_type, knife_class(spec) or "Knife")
+            self._summary[scene_id] = scene_summary(spec)
         return self._cache[scene_id]
+
+    def summary(self, scene_id: str) -> dict:
+        """The scene's :func:`~ecl_sim.language_rooms.scene_summary` (what the room lets
+        the grammar say), as the benchmark's own instructions are phrased."""
+        self.get(scene_id)
+        return self._summary[scene_id]
 
 
 @functools.cache
@@ -197,8 +208,10 @@ def _one_example(tasks: _SceneTasks, i: int, seed: int, language_split: str,
     obj = task["object_target"]
     starts = tasks.locations(scene_id).get(obj, [])
     start = starts[int(rng.integers(len(starts)))] if starts else None
-    details = referring_details(task, rng, location=start)
-    text = describe(task, program, rng, split=language_split, details=details)["task_desc"]
+    scene = tasks.summary(scene_id)
+    details = referring_details(task, rng, location=start, scene=scene)
+    text = describe(task, program, rng, split=language_split, details=details,
+                    scene=scene)["task_desc"]
     return {"text": text, "task": validate_task(task), "scene_id": scene_id,
             "source": language_split}
 
@@ -231,16 +244,32 @@ def generate_examples(split: str, n: int, seed: int = 0, language_split: str | N
     return [e for e in out if e is not None]
 
 
+# The ecl_sim modules whose source shapes generated examples (the grammar and its words,
+# templates and room rules; tasks, catalog and programs; every task type, below).
+_GRAMMAR_MODULES = ("language", "language_lexicon", "language_templates", "language_realiser",
+                    "language_rooms", "tasks", "catalog", "programs")
+
+
+def grammar_sources() -> list[Path]:
+    """The source files :func:`grammar_fingerprint` hashes: :data:`_GRAMMAR_MODULES` and
+    every module of :mod:`ecl_sim.task_types` (each type's goal wording lives there)."""
+    import importlib
+
+    import ecl_sim.task_types
+    paths = [Path(inspect.getsourcefile(importlib.import_module(f"ecl_sim.{m}")))
+             for m in _GRAMMAR_MODULES]
+    package = Path(inspect.getsourcefile(ecl_sim.task_types)).parent
+    return paths + sorted(package.glob("*.py"))
+
+
 def grammar_fingerprint() -> str:
     """sha256 (first 16 hex digits) of the ecl_sim sources that shape generated examples
-    and of :data:`GENERATOR_VERSION` (bump it when the sampling here changes)."""
-    import ecl_sim.catalog
-    import ecl_sim.language
-    import ecl_sim.programs
-    import ecl_sim.tasks
+    (:func:`grammar_sources`) and of :data:`GENERATOR_VERSION` (bump it when the
+    sampling here changes)."""
     h = hashlib.sha256()
-    for mod in (ecl_sim.language, ecl_sim.tasks, ecl_sim.catalog, ecl_sim.programs):
-        h.update(Path(inspect.getsourcefile(mod)).read_bytes())
+    for path in grammar_sources():
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
     h.update(GENERATOR_VERSION.encode())
     return h.hexdigest()[:16]
 
