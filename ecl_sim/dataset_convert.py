@@ -140,7 +140,7 @@ def convert_trajectory(traj_dir: Path, entry: dict, new_split: Path,
                        scenes_root: Path | None = None) -> tuple[Path, dict]:
     """Write one version-1 trajectory as version 2 into ``new_split`` (a temporary
     folder, for :func:`ecl_sim.dataset.commit_trajectory`); returns ``(tmp, entry)``."""
-    from ecl_sim.generate import trajectory_path
+    from ecl_sim.demonstration import trajectory_path
     old, poses = _read_old(traj_dir, entry)
     fmt = old.get("rgb_format", "png")
     n = len(old["plan"]["low_actions"])  # Stop included: frames 0..n-1 are kept

@@ -1,6 +1,6 @@
 """``ecl generate`` and ``ecl bench generate``: scripted-expert demonstrations
 (:func:`ecl_sim.generate.generate`) and their throughput and storage
-(:func:`ecl_sim.generate.bench_generate`).
+(:func:`ecl_sim.generate_bench.bench_generate`).
 
 ``python -m tools.generate_cmd ...`` takes the same arguments as ``ecl generate`` and
 exits 1 when an episode crashed.
@@ -12,8 +12,8 @@ import json
 import sys
 
 from ecl_sim import dataset as ds
-from ecl_sim.generate import (BENCH_EPISODES, DEFAULT_MAX_ATTEMPTS, DEFAULT_SIZE,
-                              bench_generate, generate)
+from ecl_sim.generate import DEFAULT_MAX_ATTEMPTS, DEFAULT_SIZE, generate
+from ecl_sim.generate_bench import BENCH_EPISODES, bench_generate
 
 SUMMARY_KEYS = ("accepted", "already_done", "complete", "unfilled", "crashed", "rejected",
                 "rejected_by_reason", "expert_success_rate", "expert_success_rate_attempted",

@@ -75,7 +75,7 @@ def test_unfilled_episode_and_rates(tmp_path):
 def test_summary_accounts_for_start_up_and_worker_time(tmp_path):
     """The timing block says where wall time went; the benchmark's rate excludes the
     one-off start-up of the worker processes and reports it apart."""
-    from ecl_sim.generate import _throughput
+    from ecl_sim.generate_bench import _throughput
     s = generate("train", 4, tmp_path, workers=2, progress=False,
                  producer=SyntheticProducer(delay=0.02))
     t = s["timing"]
