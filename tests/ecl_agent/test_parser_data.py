@@ -76,6 +76,39 @@ def test_cache_is_reused_and_keyed_by_grammar(tmp_path, monkeypatch):
         cached_examples(tmp_path, SPLIT, 3, seed=1)
 
 
+def test_the_cache_key_covers_every_module_the_grammar_reads():
+    """An edit to the lexicon, the templates, the room rules or a task type's wording
+    changes generated text, so it must change the key."""
+    import sys
+
+    import ecl_sim.language  # noqa: F401 (loads what the grammar imports)
+    names = {p.name for p in parser_data.grammar_sources()}
+    grammar = {m.rsplit(".", 1)[-1] + ".py" for m in sys.modules
+               if m.startswith("ecl_sim.language") and m != "ecl_sim.language_coverage"}
+    assert grammar <= names and "language_rooms.py" in names
+    assert {"pick_and_place_simple.py", "place_wording.py", "registry.py"} <= names
+
+
+def test_scene_examples_are_phrased_for_their_room(few_scenes, monkeypatch):
+    """Each scene example is described with its scene's summary (what the room holds), as
+    the benchmark's instructions are; catalog examples have no scene."""
+    from ecl_sim import language
+    from ecl_sim.language_rooms import scene_summary
+    from ecl_sim.splits import load_scene
+    seen = []
+    real = language.describe
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs.get("scene"))
+        return real(*args, **kwargs)
+    monkeypatch.setattr(language, "describe", spy)
+    examples = generate_examples(SPLIT, 6, seed=5, catalog_share=0.5)
+    assert len(seen) == len(examples) == 6
+    for e, scene in zip(examples, seen):
+        assert scene == (None if e["scene_id"] is None else scene_summary(load_scene(e["scene_id"])))
+    assert any(s is None for s in seen) and any(s is not None for s in seen)
+
+
 def test_generate_rejects_bad_arguments():
     with pytest.raises(ValueError, match="split"):
         generate_examples("nope", 3)
