@@ -53,6 +53,7 @@ import torch
 from torch import nn
 
 from ecl_agent import checkpoint
+from ecl_agent.families import family_token, names_class, parse_family, token_members
 from ecl_agent.language_model import DEFAULT_MODEL, load_encoder
 from ecl_agent.parser_data import ARG_FIELDS, check_examples, task_key
 from ecl_agent.vocabulary import split_compounds, training_vocabulary
@@ -310,19 +311,45 @@ class ParserModel:
             chunk = order[start:start + batch_size]
             probs = self.probabilities([texts[i] for i in chunk])
             for row, i in enumerate(chunk):
-                task, conf = decode({h: p[row] for h, p in probs.items()}, self.config)
-                results[i] = _result(task, conf, knife)
+                row_probs = {h: p[row] for h, p in probs.items()}
+                task, conf = decode(row_probs, self.config)
+                results[i] = _result(task, conf, knife,
+                                     read_families(texts[i], task, row_probs, self.config))
         return results
 
 
-def _result(task: dict, confidence: float, knife: str) -> dict:
+def read_families(text: str, task: dict, probs: dict[str, np.ndarray],
+                  config: ParserConfig) -> dict[str, list[str]]:
+    """``{field: members}`` for each argument the text names only by a word several
+    classes share (:func:`ecl_agent.families.parse_family`: "the lamp"), the members
+    ordered by the field head's probability (the parser's class first)."""
+    out = {}
+    index = {c: i for i, c in enumerate(config.classes)}
+    for f in ARG_FIELDS:
+        members = parse_family(text, task[f]) if task[f] is not None else None
+        if members:
+            others = sorted((c for c in members if c != task[f]),
+                            key=lambda c: -float(probs[f][index[c]]))
+            out[f] = [task[f], *others]
+    return out
+
+
+def _result(task: dict, confidence: float, knife: str,
+            families: dict[str, list[str]] | None = None) -> dict:
+    """The parse: the task's fields, ``families`` (``{field: family token}``), the
+    program and its text, ``alternatives`` (``{class in the program: the other members
+    of its family, likeliest first}``: what the executor may take where the program's
+    class is nowhere to be found) and the confidence."""
     from ecl_sim.programs import build_program, program_to_text
+    families = families or {}
     try:
         program = build_program(task, knife=knife)
     except ValueError:
         program, confidence = [], 0.0
     out = {k: task[k] for k in TASK_KEYS}
-    out.update(program=program, program_text=program_to_text(program),
+    out.update(families={f: family_token(tuple(m)) for f, m in families.items()},
+               program=program, program_text=program_to_text(program),
+               alternatives={m[0]: m[1:] for m in families.values()},
                confidence=round(float(confidence), 6))
     return out
 
@@ -341,35 +368,62 @@ def _same_up_to_ambiguity(pred: dict, gold: dict) -> bool:
                for k in TASK_KEYS)
 
 
-def term_breakdown(texts: list[str], hits: list[bool], terms: tuple[str, ...]) -> dict:
+def right_by_family(pred: dict, gold: dict, text: str) -> bool:
+    """Exact match under the family rule: every field equal, except that an argument
+    the parse gives as a family (``pred["families"]``) is right when the family holds
+    the gold class and ``text`` does not name that class itself
+    (:func:`ecl_agent.families.names_class`, with every phrase the grammar has)."""
+    families = pred.get("families", {})
+    for k in TASK_KEYS:
+        if pred[k] == gold[k]:
+            continue
+        token = families.get(k)
+        if token is None or gold[k] not in token_members(token) or names_class(text, gold[k]):
+            return False
+    return True
+
+
+def term_breakdown(texts: list[str], hits: list[bool], terms: tuple[str, ...],
+                   family_hits: list[bool] | None = None) -> dict:
     """Exact match per ``term`` over the texts containing it (whole words, plurals too,
-    any case), and
-    over the texts containing none of ``terms``:
-    ``{"per_term": {term: {"n", "exact_match"}}, "n_without_terms", "exact_match_without_terms"}``
-    (terms no text contains are left out)."""
+    any case), over the texts containing any of ``terms`` and over those containing
+    none: ``{"per_term": {term: {"n", "exact_match"}}, "n_with_terms",
+    "exact_match_with_terms", "n_without_terms", "exact_match_without_terms"}`` (terms no
+    text contains are left out); with ``family_hits`` (the family rule's verdicts) also
+    ``exact_match_family`` per term and ``exact_match_{with,without}_terms_family``."""
     patterns = {t: re.compile(rf"\b{re.escape(t)}(s|es)?\b") for t in terms}
-    per_term: dict[str, list[bool]] = {}
-    without: list[bool] = []
-    for text, hit in zip(texts, hits):
-        low, found = text.lower(), False
-        for t, pat in patterns.items():
-            if pat.search(low):
-                per_term.setdefault(t, []).append(hit)
-                found = True
-        if not found:
-            without.append(hit)
-    return {"per_term": {t: {"n": len(v), "exact_match": float(np.mean(v))}
-                         for t, v in per_term.items()},
+    family_hits = hits if family_hits is None else family_hits
+    per_term: dict[str, list[tuple[bool, bool]]] = {}
+    with_terms: list[tuple[bool, bool]] = []
+    without: list[tuple[bool, bool]] = []
+    for text, hit, fam in zip(texts, hits, family_hits):
+        low = text.lower()
+        found = [t for t, pat in patterns.items() if pat.search(low)]
+        for t in found:
+            per_term.setdefault(t, []).append((hit, fam))
+        (with_terms if found else without).append((hit, fam))
+
+    def rate(pairs, k):
+        return float(np.mean([p[k] for p in pairs])) if pairs else None
+    return {"per_term": {t: {"n": len(v), "exact_match": rate(v, 0),
+                             "exact_match_family": rate(v, 1)} for t, v in per_term.items()},
+            "n_with_terms": len(with_terms),
+            "exact_match_with_terms": rate(with_terms, 0),
+            "exact_match_with_terms_family": rate(with_terms, 1),
             "n_without_terms": len(without),
-            "exact_match_without_terms": float(np.mean(without)) if without else None}
+            "exact_match_without_terms": rate(without, 0),
+            "exact_match_without_terms_family": rate(without, 1)}
 
 
 def evaluate(model: ParserModel, examples: list[dict], max_failures: int = 50,
              terms: tuple[str, ...] | None = None) -> dict:
     """Exact match (type and every argument) and per-field accuracy over ``examples``.
 
-    Returns ``{"n", "exact_match", "exact_match_lenient" (see
-    :func:`_same_up_to_ambiguity`), "per_field": {field: acc}, "per_type": {type: acc},
+    Returns ``{"n", "exact_match" (strict: the parser's class of every field),
+    "exact_match_family" (the family rule, :func:`right_by_family`), "n_family_parses"
+    (parses with a family), "exact_match_lenient" (either member of a shared phrase
+    counts, an upper bound; see :func:`_same_up_to_ambiguity`), "per_field": {field:
+    acc}, "per_type": {type: acc},
     "mean_confidence", "failures": [{"text", "expected", "predicted", "confidence"}]}``;
     with ``terms`` (e.g. :data:`ecl_sim.language.UNSEEN_ONLY_TERMS`) also
     :func:`term_breakdown`'s keys.
@@ -378,23 +432,28 @@ def evaluate(model: ParserModel, examples: list[dict], max_failures: int = 50,
     preds = model.parse_batch([e["text"] for e in examples])
     hits = [task_key(p) == task_key(e["task"]) for p, e in zip(preds, examples)]
     lenient = [_same_up_to_ambiguity(p, e["task"]) for p, e in zip(preds, examples)]
+    family = [right_by_family(p, e["task"], e["text"]) for p, e in zip(preds, examples)]
     per_type: dict[str, list[bool]] = {}
     for e, h in zip(examples, hits):
         per_type.setdefault(e["task"]["task_type"], []).append(h)
     failures = [{"text": e["text"], "expected": {k: e["task"][k] for k in TASK_KEYS},
-                 "predicted": {k: p[k] for k in TASK_KEYS}, "confidence": p["confidence"]}
-                for e, p, h in zip(examples, preds, hits) if not h]
+                 "predicted": {k: p[k] for k in TASK_KEYS}, "families": p["families"],
+                 "right_by_family": f, "confidence": p["confidence"]}
+                for e, p, h, f in zip(examples, preds, hits, family) if not h]
     return {
         "n": len(examples),
         "exact_match": float(np.mean(hits)),
         "exact_match_lenient": float(np.mean(lenient)),
+        "exact_match_family": float(np.mean(family)),
+        "n_family_parses": sum(bool(p["families"]) for p in preds),
         "per_field": {k: float(np.mean([p[k] == e["task"][k] for p, e in zip(preds, examples)]))
                       for k in TASK_KEYS},
         "per_type": {t: float(np.mean(v)) for t, v in sorted(per_type.items())},
         "mean_confidence": float(np.mean([p["confidence"] for p in preds])),
         "failures": failures[:max_failures],
         "n_failures": len(failures),
-        **(term_breakdown([e["text"] for e in examples], hits, tuple(terms)) if terms else {}),
+        **(term_breakdown([e["text"] for e in examples], hits, tuple(terms), family)
+           if terms else {}),
     }
 
 

@@ -17,7 +17,9 @@ Subcommands (``python -m tools.parse_cmd <cmd> ...``; the ``ecl`` CLI wires the 
   with their ratio, measured in the same run.
 * ``eval --model RUN_DIR [--split valid_unseen|test_unseen]``: exact match on generated
   held-out phrasings (valid_unseen unless test_unseen is named) and
-  on the human ALFRED set (crowd instructions, refined, paraphrases), with skip counts.
+  on the human ALFRED set (crowd instructions, refined, paraphrases), with skip counts;
+  each strict and under the family rule (:func:`ecl_agent.parser.right_by_family`), and
+  on the held-out sentences with and without unseen-only words, and per such word.
 """
 
 from __future__ import annotations
@@ -234,16 +236,22 @@ def run_eval(args) -> dict:
     if args.json:
         _print_json(brief)
     else:
+        print(f"{'':24s} {'':7s}  exact match: strict / family rule "
+              "(a family is right where the sentence does not name the class)")
         for k, v in brief.items():
             if isinstance(v, dict) and "exact_match" in v:
-                print(f"{k:24s} n={v['n']:5d}  exact match {v['exact_match']:.4f}  "
-                      f"(up to lamp/knife/towel ambiguity {v['exact_match_lenient']:.4f})")
+                print(f"{k:24s} n={v['n']:5d}  {v['exact_match']:.4f} / "
+                      f"{v['exact_match_family']:.4f}  ({v['n_family_parses']} parses "
+                      "with a family)")
         held = brief[held_key]
-        if held.get("exact_match_without_terms") is not None:
-            print(f"heldout without unseen-only terms n={held['n_without_terms']:5d}  "
-                  f"exact match {held['exact_match_without_terms']:.4f}")
+        for part in ("with", "without"):
+            if held.get(f"exact_match_{part}_terms") is not None:
+                print(f"heldout {part} unseen-only terms n={held[f'n_{part}_terms']:5d}  "
+                      f"{held[f'exact_match_{part}_terms']:.4f} / "
+                      f"{held[f'exact_match_{part}_terms_family']:.4f}")
         for term, v in sorted(held.get("per_term", {}).items(), key=lambda kv: kv[1]["exact_match"]):
-            print(f"  unseen-only {term!r:24s} n={v['n']:4d}  exact match {v['exact_match']:.3f}")
+            print(f"  unseen-only {term!r:24s} n={v['n']:4d}  {v['exact_match']:.3f} / "
+                  f"{v['exact_match_family']:.3f}")
         if "human_tasks" in brief:
             print(f"human set: {brief['human_tasks']} tasks used, "
                   f"{brief['human_skipped_tasks']} skipped (classes or rules the catalog lacks)")

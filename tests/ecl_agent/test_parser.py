@@ -107,7 +107,9 @@ def test_parse_output_gives_the_template_program(values, knife, expected):
     result = P._result(task, conf, knife)
     assert result["program_text"] == expected
     assert len(result["program"]) == expected.count(". ")
-    assert set(result) == {*TASK_KEYS, "program", "program_text", "confidence"}
+    assert set(result) == {*TASK_KEYS, "families", "program", "program_text", "alternatives",
+                           "confidence"}
+    assert result["families"] == {} and result["alternatives"] == {}
 
 
 def test_inconsistent_argmax_is_repaired_with_low_confidence():
@@ -144,6 +146,50 @@ def test_ambiguous_classes_count_only_for_the_lenient_match():
     gold = _task(("look_at_obj_in_light", "Candle", None, None, "DeskLamp", False))
     assert P._same_up_to_ambiguity({**gold, "toggle_target": "FloorLamp"}, gold)
     assert not P._same_up_to_ambiguity({**gold, "object_target": "Vase"}, gold)
+
+
+LAMP_TASK = ("look_at_obj_in_light", "Candle", None, None, "FloorLamp", False)
+
+
+def _parse_of(values, text, second=None):
+    """The parse of ``text`` from probabilities peaked on ``values`` (``second``: a class
+    given the toggle head's second-highest probability)."""
+    task = _task(values)
+    probs = _probs(task)
+    if second is not None:
+        probs["toggle_target"][CFG.classes.index(second)] = 0.05
+    decoded, conf = P.decode(probs, CFG)
+    return P._result(decoded, conf, "Knife", P.read_families(text, decoded, probs, CFG))
+
+
+def test_a_lamp_the_text_does_not_name_is_parsed_as_the_lamp_family():
+    r = _parse_of(LAMP_TASK, "look at the candle under the lamp", second="DeskLamp")
+    assert r["toggle_target"] == "FloorLamp"  # the parser's class stays, for the program
+    assert r["families"] == {"toggle_target": "DeskLamp|FloorLamp"}
+    assert r["alternatives"] == {"FloorLamp": ["DeskLamp"]}
+    assert "GotoLocation(FloorLamp)" in r["program_text"]
+    named = _parse_of(LAMP_TASK, "look at the candle under the floor lamp")
+    assert named["families"] == {} and named["alternatives"] == {}
+    fork = _parse_of(("pick_and_place_simple", "Fork", "Drawer", None, None, False),
+                     "put the fork in the drawer")
+    assert fork["families"] == {}
+
+
+def test_the_family_rule_accepts_a_family_only_where_the_sentence_does_not_name_the_class():
+    gold = _task(("look_at_obj_in_light", "Candle", None, None, "DeskLamp", False))
+    text = "look at the candle under the lamp"
+    family = _parse_of(LAMP_TASK, text)
+    assert P.task_key(family) != P.task_key(gold)            # strict: wrong
+    assert P.right_by_family(family, gold, text)             # the family holds DeskLamp
+    named = "look at the candle under the desk lamp"         # the text names the class
+    assert not P.right_by_family(family, gold, named)
+    unseen = "look at the candle under the reading lamp"    # unseen-only, still a name
+    assert not P.right_by_family(family, gold, unseen)
+    plain = {**family, "families": {}}                       # a wrong class, no family
+    assert not P.right_by_family(plain, gold, text)
+    assert P.right_by_family({**family, "toggle_target": "DeskLamp"}, gold, named)
+    vase = {**family, "object_target": "Vase"}               # other fields stay strict
+    assert not P.right_by_family(vase, gold, text)
 
 
 # --- a tiny trained model: plumbing, bad input, resume ------------------------------------
@@ -208,7 +254,8 @@ def test_parse_and_parse_batch_agree(tiny):
         assert single["task_type"] == r["task_type"]
         assert single["confidence"] == pytest.approx(r["confidence"], abs=1e-4)
         assert 0.0 <= r["confidence"] <= 1.0
-        assert set(r) == {*TASK_KEYS, "program", "program_text", "confidence"}
+        assert set(r) == {*TASK_KEYS, "families", "program", "program_text", "alternatives",
+                          "confidence"}
 
 
 @pytest.mark.parametrize("bad", ["", "   \n"])
@@ -256,6 +303,7 @@ def test_resume_with_other_settings_is_refused(tiny):
 def test_evaluate_reports_exact_match_and_failures(tiny):
     result = P.evaluate(tiny[2], TINY_EXAMPLES)
     assert result["n"] == 4 and 0.0 <= result["exact_match"] <= result["exact_match_lenient"]
+    assert result["exact_match"] <= result["exact_match_family"] <= result["exact_match_lenient"]
     assert result["n_failures"] == round(4 * (1 - result["exact_match"]))
     assert set(result["per_field"]) == set(TASK_KEYS)
 
@@ -265,9 +313,15 @@ def test_term_breakdown_counts_texts_with_each_term_and_without_any():
              "Refrigerate the apple", "put the apple in the fridge", "pan on the stove"]
     hits = [True, False, False, True, True]
     out = P.term_breakdown(texts, hits, ("saucepan", "refrigerate", "washbasin"))
-    assert out["per_term"] == {"saucepan": {"n": 2, "exact_match": 0.5},
-                               "refrigerate": {"n": 1, "exact_match": 0.0}}
+    assert out["per_term"] == {
+        "saucepan": {"n": 2, "exact_match": 0.5, "exact_match_family": 0.5},
+        "refrigerate": {"n": 1, "exact_match": 0.0, "exact_match_family": 0.0}}
     assert out["n_without_terms"] == 2 and out["exact_match_without_terms"] == 1.0
+    assert out["n_with_terms"] == 3 and out["exact_match_with_terms"] == pytest.approx(1 / 3)
+    family = P.term_breakdown(texts, hits, ("saucepan",), [True, True, False, True, True])
+    assert family["per_term"]["saucepan"] == {"n": 2, "exact_match": 0.5,
+                                              "exact_match_family": 1.0}
+    assert family["exact_match_without_terms_family"] == pytest.approx(2 / 3)
 
 
 def test_whole_word_masking_masks_every_piece_of_a_chosen_word():

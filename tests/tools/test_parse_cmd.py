@@ -43,7 +43,8 @@ def test_jsonl_round_trip(model_dir, tmp_path):
     records = [json.loads(line) for line in out.read_text(encoding="utf-8").splitlines()]
     assert [r["instruction"] for r in records] == texts
     for r in records:
-        assert set(r) == {"instruction", *TASK_KEYS, "program", "program_text", "confidence"}
+        assert set(r) == {"instruction", *TASK_KEYS, "families", "program", "program_text",
+                          "alternatives", "confidence"}
         assert 0.0 <= r["confidence"] <= 1.0
 
 
@@ -101,3 +102,7 @@ def test_bench_and_eval_report_their_figures(model_dir, tmp_path, monkeypatch, c
     assert report["human_tasks"] == 1 and report["human_skipped_tasks"] == 0
     assert report["human_human"]["n"] == 1 and report["human_refined"]["n"] == 1
     assert json.loads(report_path.read_text())["human_human"]["n"] == 1
+    held = report["heldout_valid_unseen"]
+    assert held["exact_match"] <= held["exact_match_family"]  # both figures, the rule's higher
+    out = capsys.readouterr().out
+    assert "strict / family rule" in out and "n_family_parses" not in out
