@@ -1,5 +1,5 @@
 """``python -m tools.bench_recording_cmd``: what a Rerun recording costs per step (time
-beside ``env.step``, bytes on disk), from :func:`ecl_sim.recording.bench_recording`.
+beside ``env.step``, bytes on disk), from :func:`ecl_sim.recording_bench.bench_recording`.
 The result is printed as JSON after the one-line summary."""
 
 from __future__ import annotations
@@ -7,7 +7,8 @@ from __future__ import annotations
 import argparse
 import json
 
-from ecl_sim.recording import DEPTH_FORMATS, bench_recording
+from ecl_sim.recording import DEPTH_FORMATS
+from ecl_sim.recording_bench import bench_recording
 
 
 def add_arguments(ap) -> None:
