@@ -343,7 +343,7 @@ def evaluate_grounding(data, split, proposal_model, concept_model, *, max_frames
     from tqdm import tqdm
 
     from ecl_agent import metric_cues as mc
-    from ecl_agent.concept_propagation import frame_horizon
+    from ecl_agent.concept_instances import frame_horizon
     from ecl_sim import dataset as ds
     cues = bool(getattr(concept_model, "metric_cues", False))
     if cues and depth_model is None:

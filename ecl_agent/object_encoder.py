@@ -13,7 +13,7 @@ at the frame's native resolution:
   proposal feature that the pooled descriptor (:mod:`ecl_agent.proposal_net`) and the
   metric cues (:mod:`ecl_agent.metric_cues`) leave free, and added to the pooled
   descriptor: a proposal is described by both (``ProposalModel`` with an encoder), and
-  :func:`ecl_agent.concepts.proposal_geometry` and the cues read the feature unchanged.
+  :func:`ecl_agent.proposal_net.feature_geometry` and the cues read the feature unchanged.
 
 **Training needs no class.** Views of one instance id within one demonstration are
 positives, every other instance in the batch a negative (InfoNCE with a projection

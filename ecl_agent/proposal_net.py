@@ -237,3 +237,25 @@ def pool_descriptors(feats: list, labels: torch.Tensor, n: int,
     hist = (flat @ onehot / wsum).sqrt()
     groups += [mean, std, hist, label_geometry(labels, n)]
     return torch.cat(groups, 1)
+
+
+_LIFT: dict = {}
+
+
+def feature_lift() -> torch.Tensor:
+    """The [descriptor_dim, FEATURE_DIM] lift of the shipped network's descriptors
+    (computed once)."""
+    if "m" not in _LIFT:
+        widths = ENCODER_WIDTHS + (DECODER_WIDTHS[-1],)
+        _LIFT["m"] = orthonormal_lift(descriptor_dim(widths), FEATURE_DIM)
+    return _LIFT["m"]
+
+
+def feature_geometry(features: torch.Tensor) -> torch.Tensor:
+    """[N, 9] label-free mask geometry (:func:`label_geometry`) read back from proposal
+    features [N, 1024]: a feature is the orthonormal lift of its descriptor, whose last 9
+    entries are the geometry, so ``features @ lift.T`` recovers it (up to float16
+    rounding; an object encoder's embedding is added in directions the lift leaves
+    free, so it reads back the same)."""
+    desc = features.float() @ feature_lift().T
+    return desc[..., -GEOMETRY_DIM:]

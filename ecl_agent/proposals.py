@@ -27,7 +27,7 @@ Example:
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import cv2
@@ -36,8 +36,9 @@ import torch
 import torch.nn.functional as F
 from tqdm import tqdm
 
-from ecl_agent import checkpoint
+from ecl_agent import checkpoint, configs
 from ecl_agent import proposal_net as pn
+from ecl_agent.configs import setting
 from ecl_agent.schedules import one_cycle
 
 CHECKPOINT = "proposals"
@@ -329,43 +330,77 @@ def make_batch(cache: dict, idx: np.ndarray, flips: np.ndarray) -> tuple[torch.T
     return x, tgt
 
 
-def train_proposals(data, out, *, steps: int = 1500, batch_size: int = 16, seed: int = 0,
-                    progress: bool = True, lr: float = 2e-3, checkpoint_every: int = 100,
-                    frame_stride: int = 2, max_frames: int | None = 8000,
+@dataclass(frozen=True)
+class ProposalConfig:
+    """The proposal network's training settings (each default stated once: the CLI's
+    flags are built from these fields)."""
+
+    steps: int = setting(1500, "optimisation steps (one-cycle schedule over them)")
+    batch_size: int = setting(16, "frames per step")
+    lr: float = setting(2e-3, "peak AdamW learning rate")
+    frame_stride: int = setting(2, "use every n-th frame")
+    max_frames: int = setting(8000, "frames decoded into memory (evenly spread)")
+    seed: int = setting(0, "random seed (batches, init)")
+
+    def __post_init__(self):
+        for name in ("steps", "batch_size", "frame_stride", "max_frames"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name}: expected >= 1, got {getattr(self, name)}")
+
+
+def stored_config(ckpt: dict) -> ProposalConfig:
+    """The :class:`ProposalConfig` of a checkpoint (older ones: read from ``config``)."""
+    if "proposal_config" in ckpt:
+        return configs.from_dict(ProposalConfig, ckpt["proposal_config"])
+    old = ckpt.get("config", {})
+    return configs.from_dict(ProposalConfig, {k: old[k] for k in asdict(ProposalConfig())
+                                              if old.get(k) is not None})
+
+
+def _save(out: Path, net, opt, sched, step: int, config: ProposalConfig, facts: dict,
+          history: list) -> None:
+    checkpoint.save(out / f"{CHECKPOINT}.pt", {
+        "model": net.state_dict(), "optimizer": opt.state_dict(),
+        "scheduler": sched.state_dict(), "step": step, "config": facts,
+        "proposal_config": asdict(config), "history": history})
+
+
+def train_proposals(data, out, config: ProposalConfig = ProposalConfig(), *,
+                    progress: bool = True, checkpoint_every: int = 100,
                     split: str = "train", cache: dict | None = None) -> dict:
     """Train (or resume) the proposal network; writes ``out/proposals.pt``.
 
-    Deterministic given ``seed``: batch ``s`` is drawn from an RNG seeded by
-    ``(seed, s)``, so a resumed run sees the same batches as an uninterrupted one.
-    Returns a summary: steps, final losses (mean of the last 50 steps), seconds.
+    Deterministic given ``config.seed``: batch ``s`` is drawn from an RNG seeded by
+    ``(seed, s)``, so a resumed run sees the same batches as an uninterrupted one; a
+    checkpoint in ``out`` trained with other settings is refused. ``cache``: decoded
+    frames (:func:`load_training_frames`), when given (tests). Returns a summary:
+    steps, final losses (mean of the last 50 steps), seconds.
     """
-    if steps < 1 or batch_size < 1:
-        raise ValueError(f"steps and batch_size must be >= 1, got {steps}, {batch_size}")
-    out = Path(out)
-    torch.manual_seed(seed)
+    out, c = Path(out), config
+    torch.manual_seed(c.seed)
     net = pn.build_net()
-    opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
-    sched = one_cycle(opt, lr, steps, pct_start=0.05)
-    config = {"data": str(data), "split": split, "steps": steps, "batch_size": batch_size,
-              "seed": seed, "lr": lr, "frame_stride": frame_stride, "max_frames": max_frames,
-              "input_size": pn.INPUT_SIZE, "grid": pn.GRID, "feature_dim": pn.FEATURE_DIM}
+    opt = torch.optim.AdamW(net.parameters(), lr=c.lr, weight_decay=1e-4)
+    sched = one_cycle(opt, c.lr, c.steps, pct_start=0.05)
+    facts = {"data": str(data), "split": split, **asdict(c),
+             "input_size": pn.INPUT_SIZE, "grid": pn.GRID, "feature_dim": pn.FEATURE_DIM}
     start, history = 0, []
     prev = checkpoint.latest(out, CHECKPOINT)
     if prev is not None:
+        configs.refuse_changes(out / f"{CHECKPOINT}.pt", stored_config(prev), c)
         net.load_state_dict(prev["model"])
         opt.load_state_dict(prev["optimizer"])
         sched.load_state_dict(prev["scheduler"])
         start, history = int(prev["step"]), list(prev.get("history", []))
-    if cache is None and start < steps:
-        cache = load_training_frames(data, split, frame_stride, max_frames, progress)
+    if cache is None and start < c.steps:
+        cache = load_training_frames(data, split, c.frame_stride, c.max_frames, progress)
     t0 = time.time()
     net.train()
-    bar = tqdm(range(start, steps), desc="proposals", disable=not progress,
-               initial=start, total=steps)
+    bar = tqdm(range(start, c.steps), desc="proposals", disable=not progress,
+               initial=start, total=c.steps)
     for step in bar:
-        rng = np.random.default_rng([seed, step])
-        idx = rng.integers(0, len(cache["rgb"]), batch_size)
-        x, tgt = make_batch(cache, idx, rng.random(batch_size) < 0.5)
+        rng = np.random.default_rng([c.seed, step])
+        idx = rng.integers(0, len(cache["rgb"]), c.batch_size)
+        x, tgt = make_batch(cache, idx, rng.random(c.batch_size) < 0.5)
         parts = pn.losses(net(x), tgt)
         loss = pn.total_loss(parts)
         opt.zero_grad()
@@ -374,12 +409,9 @@ def train_proposals(data, out, *, steps: int = 1500, batch_size: int = 16, seed:
         sched.step()
         history.append({k: float(v.detach()) for k, v in parts.items()})
         bar.set_postfix(loss=f"{float(loss.detach()):.3f}")
-        if (step + 1) % checkpoint_every == 0 or step + 1 == steps:
-            checkpoint.save(out / f"{CHECKPOINT}.pt", {
-                "model": net.state_dict(), "optimizer": opt.state_dict(),
-                "scheduler": sched.state_dict(), "step": step + 1, "config": config,
-                "history": history})
+        if (step + 1) % checkpoint_every == 0 or step + 1 == c.steps:
+            _save(out, net, opt, sched, step + 1, c, facts, history)
     tail = history[-50:]
     final = {k: float(np.mean([h[k] for h in tail])) for k in tail[0]} if tail else {}
-    return {"steps": steps, "resumed_from": start, "final_losses": final,
+    return {"steps": c.steps, "resumed_from": start, "final_losses": final,
             "seconds": round(time.time() - t0, 1), "checkpoint": str(out / f"{CHECKPOINT}.pt")}

@@ -49,7 +49,7 @@ def load_perception(name: str, models: Path):
     from ecl_agent.perception import LearnedPerception, OraclePerception
     if name == "ecl-oracle":
         return OraclePerception()
-    from ecl_agent.concepts import ConceptModel
+    from ecl_agent.concept_model import ConceptModel
     from ecl_agent.depth import DepthModel
     concepts = ConceptModel.load(_need(models, CONCEPTS_DIR[name]))
     return LearnedPerception(DepthModel.load(_need(models, DEPTH_DIR[name])),

@@ -52,7 +52,7 @@ def grounding_metrics(models: Path, args, out: Path, notes: list) -> dict:
     if not (concepts / "concepts.pt").exists():
         notes.append(f"{concepts}: no concept model; grounding metrics null")
         return {}
-    from ecl_agent.concepts import ConceptModel
+    from ecl_agent.concept_model import ConceptModel
     from ecl_agent.registry import load_proposals
     cm = ConceptModel.load(concepts, probability_mode=getattr(args, "probabilities", None))
     learnable = learnable_classes(cm, args.data, notes)
@@ -103,7 +103,7 @@ def learnable_classes(concept_model, data, notes: list):
     if words:
         return sorted(words)
     try:
-        from ecl_agent.concepts import collect_samples
+        from ecl_agent.concept_recipe_paper import collect_samples
         return sorted({w for s in collect_samples(data, "train") for w in s["words"]})
     except (ValueError, OSError, KeyError) as e:
         notes.append(f"learnable classes unknown ({type(e).__name__}); "

@@ -9,6 +9,7 @@ depth_supervised, proposals, concepts, prior.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import json
 import time
@@ -16,6 +17,7 @@ from pathlib import Path
 
 from ecl_sim.files import write_text_atomic
 from tools.commands import add_command
+from tools.config_flags import flag, to_argv
 
 # Steps of `ecl train all`. demo: small enough for `make demo` (minutes). paper: the
 # budgets behind the headline figures, each chosen on valid_unseen: depth and proposals
@@ -96,43 +98,64 @@ def run_prior(args) -> dict:
             "container_pairs": sum(sum(v.values()) for v in containers.counts.values())}
 
 
+def _paths(**paths) -> list[str]:
+    return [a for name, value in paths.items() for a in (flag(name), str(value))]
+
+
 def _plan(data: Path, out: Path, steps: dict) -> list[tuple[str, str, list[str], tuple]]:
-    """(name in the summary, module, argv, the names it waits for), in priority order."""
+    """(name in the summary, module, argv, the names it waits for), in priority order.
+    Each module's settings are fields of its config (by name, :func:`module_settings`);
+    every other setting keeps the default its config states."""
+    s = module_settings(steps)
     plan = [
         # depth is evaluated by `ecl evaluate-perception`, not here: the data may hold
         # only the train split
-        ("depth", "depth", ["--data", str(data), "--out", str(out / "depth"), "--no-eval",
-                            "--steps", str(steps["depth"])], ()),
-        ("proposals", "proposals", ["--data", str(data), "--out", str(out / "proposals"),
-                                    "--steps", str(steps["proposals"])], ()),
-        # the object encoder with program words along the instance id (the propagated
-        # recipe's tracker; valid_unseen grounding on ground-truth masks 70.7 % against
-        # 66.6 % pooled alone, on predicted proposals 43.2 % against 43.8 %)
-        ("encoder", "encoder", ["--data", str(data), "--out", str(out / "encoder"),
-                                "--words", "1.0", "--steps", str(steps["encoder"])], ()),
-        # the best-measured recipe (ecl_agent.concept_propagation), with metric cues from
-        # the self-supervised depth just trained; `ecl train concepts` alone keeps the
+        ("depth", "depth", _paths(data=data, out=out / "depth") + ["--no-eval"]
+         + to_argv(s["depth"]), ()),
+        ("proposals", "proposals", _paths(data=data, out=out / "proposals")
+         + to_argv(s["proposals"]), ()),
+        ("encoder", "encoder", _paths(data=data, out=out / "encoder") + to_argv(s["encoder"]),
+         ()),
+        # the best-measured recipe (ecl_agent.concept_recipe_propagated), with metric cues
+        # from the self-supervised depth just trained; `ecl train concepts` alone keeps the
         # paper's recipe as its default
-        ("concepts", "concepts", ["--recipe", "propagated", "--data", str(data),
-                                  "--out", str(out / "concepts"),
-                                  "--proposals-dir", str(out / "proposals"),
-                                  "--encoder-dir", str(out / "encoder"),
-                                  "--depth-dir", str(out / "depth"),
-                                  "--steps", str(steps["concepts"])],
+        ("concepts", "concepts", ["--recipe", "propagated"] + _paths(
+            data=data, out=out / "concepts", proposals_dir=out / "proposals",
+            encoder_dir=out / "encoder", depth_dir=out / "depth") + to_argv(s["concepts"]),
          ("depth", "proposals", "encoder")),
-        ("prior", "prior", ["--data", str(data), "--models", str(out), "--trajectories", "30"],
+        ("prior", "prior", _paths(data=data, models=out) + ["--trajectories", "30"],
          ("depth", "proposals", "encoder", "concepts")),
-        ("depth_supervised", "depth", ["--data", str(data), "--out", str(out / "depth_supervised"),
-                                       "--supervised", "--no-eval",
-                                       "--steps", str(steps["depth_supervised"])], ()),
-        ("parser", "parser", ["--out", str(out / "parser"), "--steps", str(steps["parser"])], ()),
+        ("depth_supervised", "depth", _paths(data=data, out=out / "depth_supervised")
+         + ["--supervised", "--no-eval"] + to_argv(s["depth_supervised"]), ()),
+        ("parser", "parser", _paths(out=out / "parser") + to_argv(s["parser"]), ()),
     ]
-    if "concepts_paper" in steps:   # pooled features: the encoder learned the tracker's words
-        plan.append(("concepts_paper", "concepts", [
-            "--recipe", "paper", "--data", str(data), "--out", str(out / "concepts_paper"),
-            "--proposals-dir", str(out / "proposals"),
-            "--steps", str(steps["concepts_paper"])], ("proposals",)))
+    if "concepts_paper" in s:   # pooled features: the encoder learned the tracker's words
+        plan.append(("concepts_paper", "concepts", ["--recipe", "paper"] + _paths(
+            data=data, out=out / "concepts_paper", proposals_dir=out / "proposals")
+            + to_argv(s["concepts_paper"]), ("proposals",)))
     return plan
+
+
+def module_settings(steps: dict) -> dict[str, dict]:
+    """Each trained module's settings that differ from its config's defaults, by field
+    name: the budget's steps, and the encoder's program-word term (the propagated
+    recipe's tracker; valid_unseen grounding on ground-truth masks 70.7 % against 66.6 %
+    pooled alone, on predicted proposals 43.2 % against 43.8 %). Names are checked
+    against the config classes."""
+    from ecl_agent.depth import DepthConfig
+    from ecl_agent.object_encoder import EncoderConfig
+    from ecl_agent.proposals import ProposalConfig
+    from tools.train_perception import RECIPES
+    settings = {name: {"steps": n} for name, n in steps.items()}
+    settings["encoder"]["words"] = 1.0
+    classes = {"depth": DepthConfig, "depth_supervised": DepthConfig,
+               "proposals": ProposalConfig, "encoder": EncoderConfig,
+               "concepts": RECIPES["propagated"], "concepts_paper": RECIPES["paper"]}
+    for name, values in settings.items():
+        cls = classes.get(name)
+        if cls is not None:
+            dataclasses.replace(cls(), **values)     # a name that is no field fails here
+    return settings
 
 
 def budget_steps(budget: str, scale: float) -> dict[str, int]:

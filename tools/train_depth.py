@@ -19,15 +19,20 @@ from pathlib import Path
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from ecl_agent.depth import DepthConfig
+    d = DepthConfig()      # the defaults, stated once there
     p.add_argument("--data", type=Path, required=True, help="dataset root (e.g. runs/data/d160)")
     p.add_argument("--out", type=Path, required=True, help="run directory (holds depth.pt)")
     p.add_argument("--supervised", action="store_true", help="train on ground-truth depth")
-    p.add_argument("--steps", type=int, default=None, help="optimiser steps (default 400)")
-    p.add_argument("--batch-size", type=int, default=None, help="batch size (default 6)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--pair-window", type=int, default=None,
-                   help="frames on each side searched for photometric sources (default 8; "
-                        "1 = immediate neighbours, the recipe before close-range targets)")
+    p.add_argument("--steps", type=int, default=d.steps,
+                   help=f"optimiser steps (default {d.steps})")
+    p.add_argument("--batch-size", type=int, default=d.batch_size,
+                   help=f"batch size (default {d.batch_size})")
+    p.add_argument("--seed", type=int, default=d.seed, help=f"random seed (default {d.seed})")
+    p.add_argument("--pair-window", type=int, default=d.pair_window,
+                   help=f"frames on each side searched for photometric sources (default "
+                        f"{d.pair_window}; 1 = immediate neighbours, the recipe before "
+                        "close-range targets)")
     p.add_argument("--split", default="train", help="split to train on")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads")
     p.add_argument("--eval-split", default="valid_unseen",

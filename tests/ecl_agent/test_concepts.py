@@ -1,13 +1,31 @@
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
 
-from ecl_agent import concepts as cc
 from ecl_agent import concept_propagation as cp
+from ecl_agent import concept_recipe_paper as rp
+from ecl_agent import concept_recipe_propagated as rprop
 from ecl_agent.checkpoint import load
+from ecl_agent.concept_instances import cached_instances, extract_instances
+from ecl_agent.concept_model import FEATURE_DIM, ConceptModel, ProjectionMLP
+from ecl_agent.concept_recipe_paper import PaperConfig, train_concepts
+from ecl_agent.concept_recipe_propagated import Demonstrations, PropagatedConfig, \
+    train_propagated
+from ecl_agent.concept_space import fit_scale, holdout_split, trajectory_holdout
 from ecl_agent.concept_words import PHRASES, phrase, vocabulary
 from ecl_agent.proposals import Proposals
 from ecl_sim.catalog import CATALOG, UnknownClassError
+
+
+@pytest.fixture(autouse=True)
+def one_thread():
+    """Training here runs on one torch thread, whatever the machine's default."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
 
 
 def step(action, args, i):
@@ -34,7 +52,7 @@ def test_mining_windows_and_held_frames():
     plan = [step("GotoLocation", ["Apple"], 0), step("PickupObject", ["Apple"], 1),
             step("GotoLocation", ["Fridge"], 2), step("PutObject", ["Apple", "Fridge"], 3),
             step("NoOp", [], 4)]
-    words = cc.mine_samples(traj(highs, plan))
+    words = rp.mine_samples(traj(highs, plan))
     # goto apple completes at frame 10: frames 6..11; pickup completes at 11: 7..12
     assert all("Apple" in words[f] for f in range(6, 13))
     # goto fridge completes at 20: 16..21; put completes at 21: 17..22 -> clipped to 21
@@ -47,12 +65,12 @@ def test_mining_windows_and_held_frames():
 
 def test_mining_skips_words_outside_the_vocabulary():
     plan = [step("GotoLocation", ["Apple"], 0)]
-    assert cc.mine_samples(traj([0] * 6, plan), classes=["Fridge"]) == {}
+    assert rp.mine_samples(traj([0] * 6, plan), classes=["Fridge"]) == {}
 
 
 def test_balanced_weights_favour_rare_words():
     samples = [{"words": ["Apple"]}] * 9 + [{"words": ["Fridge"]}]
-    w = cc.sample_weights(samples)
+    w = rp.sample_weights(samples)
     assert w.sum() == pytest.approx(1.0) and w[-1] == pytest.approx(9 * w[0])
 
 
@@ -60,11 +78,11 @@ def synthetic_set(classes, n_frames=60, seed=0):
     """Frames with 3 proposals (one per random class; feature = class prototype + noise)
     paired with the word of one of them: the matcher must find which."""
     rng = np.random.default_rng(seed)
-    protos = rng.normal(size=(len(classes), cc.FEATURE_DIM)).astype(np.float32)
+    protos = rng.normal(size=(len(classes), FEATURE_DIM)).astype(np.float32)
     feats, offsets, samples = [], [0], []
     for f in range(n_frames):
         ks = rng.choice(len(classes), 3, replace=False)
-        feats.append(protos[ks] + 0.1 * rng.normal(size=(3, cc.FEATURE_DIM)))
+        feats.append(protos[ks] + 0.1 * rng.normal(size=(3, FEATURE_DIM)))
         offsets.append(offsets[-1] + 3)
         samples.append({"traj_dir": "none", "frame": f, "words": [classes[ks[0]]]})
     cache = {"features": torch.tensor(np.concatenate(feats)).half(),
@@ -72,17 +90,17 @@ def synthetic_set(classes, n_frames=60, seed=0):
     return protos, cache, samples
 
 
-@pytest.mark.parametrize("variant", ["words", "learned"])
-def test_concept_loss_decreases_and_grounds_catalog_classes(tmp_path, variant):
+def test_concept_loss_decreases_and_grounds_catalog_classes(tmp_path):
     classes = vocabulary()[:6]
     protos, cache, samples = synthetic_set(classes)
-    kw = dict(proposals_dir=None, variant=variant, steps=60, batch_size=8, lr=1e-3,
-              progress=False, samples=samples, cache=cache, checkpoint_every=30)
-    summary = cc.train_concepts(None, tmp_path, **kw)
-    hist = cc.checkpoint.load(tmp_path / "concepts.pt")["history"]
+    summary = train_concepts(None, tmp_path, PaperConfig(steps=60, batch_size=8, lr=1e-3),
+                             proposals_dir=None, progress=False, samples=samples, cache=cache,
+                             checkpoint_every=30)
+    hist = load(tmp_path / "concepts.pt")["history"]
     assert np.mean(hist[-10:]) < 0.7 * np.mean(hist[:10])
-    model = cc.ConceptModel.load(tmp_path)
+    model = ConceptModel.load(tmp_path)
     assert model.classes == vocabulary() and summary["steps"] == 60
+    assert model.config["recipe_config"]["steps"] == 60 and model.config["recipe"] == "paper"
     props = Proposals(np.zeros((6, 4, 4), bool), np.ones(6, np.float32), protos)
     idx, prob = model.ground(props)
     assert idx.dtype == np.int64 and prob.dtype == np.float32
@@ -90,29 +108,39 @@ def test_concept_loss_decreases_and_grounds_catalog_classes(tmp_path, variant):
     p = model.probabilities(protos)
     assert p.shape == (6, len(CATALOG)) and np.allclose(p.sum(1), 1, atol=1e-5)
     assert np.allclose(prob, p.max(1))
+    assert model.probability_mode == "paper"            # one trajectory: nothing held out
 
 
-def test_learned_encodings_stay_unit_norm_and_apart():
-    enc = cc.LearnedEncoding(10, 16)
-    opt = torch.optim.Adam(enc.parameters(), 0.05)
-    for _ in range(50):          # a collapsing pull towards one point, against uniformity
-        z = enc()
-        loss = (z - z.mean(0)).pow(2).sum(1).mean() + 5 * cc.uniformity_loss(z)
-        opt.zero_grad()
-        loss.backward()
-        opt.step()
-    z = enc().detach()
-    assert torch.allclose(z.norm(dim=1), torch.ones(10))
-    assert torch.cdist(z, z)[~torch.eye(10, dtype=bool)].min() > 0.3
+def test_paper_recipe_continues_to_more_steps_and_refuses_other_settings(tmp_path):
+    _, cache, samples = synthetic_set(vocabulary()[:4], n_frames=12)
+    kw = dict(proposals_dir=None, progress=False, samples=samples, cache=cache)
+    train_concepts(None, tmp_path, PaperConfig(steps=3, batch_size=4), **kw)
+    more = train_concepts(None, tmp_path, PaperConfig(steps=5, batch_size=4), **kw)
+    assert more["resumed_from"] == 3 and load(tmp_path / "concepts.pt")["step"] == 5
+    with pytest.raises(ValueError, match=r"other settings \(lr 0.0005 -> 0.001\)"):
+        train_concepts(None, tmp_path, PaperConfig(steps=5, batch_size=4, lr=1e-3), **kw)
 
 
-def test_bad_arguments_name_the_culprit(tmp_path):
-    with pytest.raises(ValueError, match="variant"):
-        cc.train_concepts(None, tmp_path, proposals_dir=None, variant="nope", steps=1)
-    model = cc.ConceptModel(cc.ProjectionMLP(d_out=8), torch.randn(3, 8), ["Apple", "Mug", "Cup"])
+def test_paper_recipe_reads_the_settings_of_older_checkpoints():
+    old = {"config": {"variant": "words", "steps": 1500, "seed": 0, "batch_size": 32,
+                      "lr": 5e-4, "language_model": "all-MiniLM-L6-v2", "holdout": 0.1,
+                      "objective": "mse", "anchored": False, "samples": 10}}
+    assert rp.stored_config(old) == PaperConfig()
+    with pytest.raises(ValueError, match="MSE objective"):        # a removed option
+        rp.check_resumable({"config": dict(old["config"], objective="ce",
+                                           unit_output=True)},
+                           PaperConfig(), {"kind": "pooled"}, "concepts.pt")
+
+
+def test_bad_arguments_name_the_culprit():
+    model = ConceptModel(ProjectionMLP(d_out=8), torch.randn(3, 8), ["Apple", "Mug", "Cup"])
     with pytest.raises(ValueError, match="features"):
         model.probabilities(np.zeros((2, 10), np.float32))
     assert model.probabilities(np.zeros((0, 1024), np.float32)).shape == (0, 3)
+    with pytest.raises(ValueError, match="self_train_steps: expected >= 1"):
+        PropagatedConfig(self_train_steps=0)
+    with pytest.raises(ValueError, match="holdout"):
+        PropagatedConfig(holdout=1.0)
 
 
 def test_geometry_is_read_back_from_proposal_features():
@@ -124,48 +152,35 @@ def test_geometry_is_read_back_from_proposal_features():
     inst[8:24, 32:64] = 1            # a wide box in the upper right
     inst[40:64, 0:16] = 2
     p = model.oracle(rgb, inst)
-    geo = cc.proposal_geometry(torch.from_numpy(p.features).half())
+    geo = pn.feature_geometry(torch.from_numpy(p.features).half())
     want = pn.label_geometry(torch.from_numpy(inst).long(), 2)
     assert torch.allclose(geo, want, atol=2e-2)
-    prior = cc.proposal_prior(torch.stack([want[0], want[0]]))
-    assert prior[0] == prior[1]
-    central = want[0].clone()
-    central[6:8] = 0.5
-    assert cc.proposal_prior(central) > cc.proposal_prior(want[0])
 
 
 def test_fit_scale_recovers_the_generating_scale():
     g = torch.Generator().manual_seed(0)
     d2 = torch.rand(4000, 5, generator=g) * 2
     labels = torch.multinomial(torch.softmax(-3.0 * d2, 1), 1, generator=g)[:, 0]
-    fit = cc.fit_scale(d2, labels)
+    fit = fit_scale(d2, labels)
     assert fit["scale"] == pytest.approx(3.0, rel=0.15) and fit["pairs"] == 4000
-    assert 0 < fit["mean_max_prob"] < 1 and cc.fit_scale(d2[:0], labels[:0])["pairs"] == 0
+    assert 0 < fit["mean_max_prob"] < 1 and fit_scale(d2[:0], labels[:0])["pairs"] == 0
 
 
 def test_holdout_splits_by_trajectory():
     samples = [{"traj_dir": f"/d/t{t}", "frame": f, "words": ["Apple"]}
                for t in range(40) for f in range(3)]
-    tr, held = cc.holdout_split(samples, 0.2)
+    tr, held = holdout_split(samples, 0.2)
     assert len(tr) + len(held) == len(samples) and held
     assert not {s["traj_dir"] for s in tr} & {s["traj_dir"] for s in held}
-    assert cc.holdout_split(samples, 0.0) == (samples, [])
+    assert holdout_split(samples, 0.0) == (samples, [])
 
 
-def test_anchor_forces_the_match_and_prior_breaks_ties():
-    d2 = torch.zeros(1, 3, 2)
+def test_matching_pairs_each_word_with_its_closest_proposal():
+    d2 = torch.tensor([[[0.9, 0.1], [0.2, 0.8], [0.5, 0.5]]])     # [B=1, K=3, C=2]
     words = torch.tensor([[0, 1]])
-    geo = torch.zeros(1, 3, 9)
-    geo[..., 0] = torch.tensor([0.01, 0.3, 0.01])           # proposal 1 is large
-    geo[..., 6:8] = 0.5
-    cost = cc.frame_costs(d2, words, geo, objective="mse", scale=5.0, prior=1.0)
-    assert cost[0, 1, 0] < cost[0, 0, 0]
-    anchors = torch.tensor([[-1, 2]])
-    cost = cc.frame_costs(d2, words, geo, objective="ce", scale=5.0, prior=0.0,
-                          anchors=anchors)
-    rows, cols = cc.match_costs(cost, torch.ones(1, 3, dtype=torch.bool),
-                                torch.ones(1, 2, dtype=torch.bool))[0]
-    assert dict(zip(cols.tolist(), rows.tolist()))[1] == 2
+    ok = torch.ones(1, 3, dtype=torch.bool), torch.ones(1, 2, dtype=torch.bool)
+    bi, ri, ci = rp.matched_rows(d2, ok[0], words, ok[1])
+    assert dict(zip(ci.tolist(), ri.tolist())) == {0: 1, 1: 0}
 
 
 def test_mine_anchors_takes_the_subgoal_argument_of_the_mask():
@@ -181,90 +196,15 @@ def test_mine_anchors_takes_the_subgoal_argument_of_the_mask():
                         "discrete_action": {"args": {"mask": [5, 2]}}},
                        {"high_idx": 2, "api_action": {"action": "ToggleObjectOn"},
                         "discrete_action": {"args": {"mask": [1, 1]}}}]}}
-    assert cc.mine_anchors(td) == {0: {"Apple": [3, 4]}, 2: {"Fridge": [5, 2]}}
-
-
-def with_geometry(cache, named_every=3):
-    """Write label-free mask geometry into synthetic proposal features (the way the
-    proposal network's lift carries it): the named proposal of each frame (its first)
-    large and central, the others small and off-centre, as a subgoal's object is."""
-    def geometry(area, cx, cy):
-        return [area, np.log(area) / 10, cx - 0.1, cy - 0.1, cx + 0.1, cy + 0.1, cx, cy, 0.8]
-    lift = cc._lift_matrix()[-9:].float()                     # orthonormal rows
-    f = cache["features"].float()
-    g = torch.tensor([geometry(0.2, 0.5, 0.5) if r % named_every == 0
-                      else geometry(0.01, 0.15, 0.8) for r in range(len(f))],
-                     dtype=torch.float32)
-    cache = dict(cache, features=(f + (g - f @ lift.T) @ lift).half())
-    assert torch.allclose(cc.proposal_geometry(cache["features"]), g, atol=5e-3)
-    return cache
-
-
-def ce_set():
-    classes = vocabulary()[:6]
-    protos, cache, samples = synthetic_set(classes, n_frames=120)
-    for i, s in enumerate(samples):
-        s["traj_dir"] = f"t{i // 4}"
-    return classes, protos, with_geometry(cache), samples
-
-
-def train_ce(out, samples, cache, steps=80):
-    return cc.train_concepts(None, out, proposals_dir=None, variant="learned", steps=steps,
-                             batch_size=8, lr=2e-3, progress=False, samples=samples,
-                             cache=cache, objective="ce", prior=0.5, negatives=0.2,
-                             curriculum=0.2, holdout=0.2)
-
-
-def test_ce_objective_with_prior_negatives_and_calibration(tmp_path):
-    classes, protos, cache, samples = ce_set()
-    summary = train_ce(tmp_path, samples, cache)
-    assert summary["holdout_samples"] > 0 and summary["calibration"]["sq"]["pairs"] > 0
-    hist = cc.checkpoint.load(tmp_path / "concepts.pt")["history"]
-    # a free projection grew its norm until every batch was ~0 or a spike (last 10 steps
-    # 0.006 .. 23 over seeds, and hanging on the thread count); on the unit sphere the
-    # loss falls ~200x for every seed tried (0.5-0.9 -> 0.002-0.004)
-    assert np.mean(hist[-10:]) < 0.1 * np.mean(hist[:10])
-    model = cc.ConceptModel.load(tmp_path)
-    assert model.config["unit_output"] and model.mlp.unit
-    with torch.no_grad():
-        norms = model.mlp(torch.from_numpy(protos)).norm(dim=1)
-    assert torch.allclose(norms, torch.ones(len(protos)), atol=1e-5)
-    # which proposal of a frame is the word's was never given: each class is grounded
-    assert [model.classes[i] for i in model.distances(protos).argmin(1)] == classes
-    assert model.probability_mode == "calibrated" and model.scale > 0
-    paper = cc.ConceptModel.load(tmp_path, probability_mode="paper")
-    pc, pp = model.probabilities(protos), paper.probabilities(protos)
-    assert np.allclose(pc.sum(1), 1, atol=1e-5) and np.allclose(pp.sum(1), 1, atol=1e-5)
-    assert (pc.argmax(1) == pp.argmax(1)).all() and pc.max(1).mean() > pp.max(1).mean()
-    with pytest.raises(ValueError, match="negatives"):
-        cc.train_concepts(None, tmp_path / "x", proposals_dir=None, steps=1, negatives=1.0,
-                          samples=samples, cache=cache)
-    with pytest.raises(ValueError, match="unit_output"):   # not resumed as another geometry
-        cc.train_concepts(None, tmp_path, proposals_dir=None, steps=100, variant="learned",
-                          samples=samples, cache=cache)
-
-
-def test_ce_training_does_not_hang_on_the_thread_count(tmp_path):
-    _, _, cache, samples = ce_set()
-    before, hists = torch.get_num_threads(), []
-    try:
-        for threads in (1, 2):
-            torch.set_num_threads(threads)
-            train_ce(tmp_path / str(threads), samples, cache, steps=30)
-            hists.append(cc.checkpoint.load(tmp_path / str(threads) / "concepts.pt")["history"])
-    finally:
-        torch.set_num_threads(before)
-    # float sums split over 2 threads round differently; the run must not amplify that
-    # (with a free projection the two runs parted by > 1e-3 from step 18; now < 1e-5)
-    np.testing.assert_allclose(hists[0], hists[1], rtol=1e-3, atol=1e-4)
+    assert cp.mine_anchors(td) == {0: {"Apple": [3, 4]}, 2: {"Fridge": [5, 2]}}
 
 
 def test_model_without_a_fitted_scale_uses_the_papers_rule():
-    model = cc.ConceptModel(cc.ProjectionMLP(d_out=8), torch.randn(3, 8), ["Apple", "Mug", "Cup"])
+    model = ConceptModel(ProjectionMLP(d_out=8), torch.randn(3, 8), ["Apple", "Mug", "Cup"])
     assert model.probability_mode == "paper"
     with pytest.raises(ValueError, match="scale"):
-        cc.ConceptModel(cc.ProjectionMLP(d_out=8), torch.randn(3, 8), ["Apple", "Mug", "Cup"],
-                        probability_mode="calibrated")
+        ConceptModel(ProjectionMLP(d_out=8), torch.randn(3, 8), ["Apple", "Mug", "Cup"],
+                     probability_mode="calibrated")
 
 
 # ---------------------------------------------------------------- propagated recipe
@@ -347,12 +287,12 @@ def instance_cache(classes, n_traj=10, views=6, seed=0):
     """Per trajectory one instance per class, each seen in ``views`` frames (feature =
     class prototype + noise); returns protos, cache, anchors (class of instance 1 and 2)."""
     rng = np.random.default_rng(seed)
-    protos = rng.normal(size=(len(classes), cc.FEATURE_DIM)).astype(np.float32)
+    protos = rng.normal(size=(len(classes), FEATURE_DIM)).astype(np.float32)
     feats, traj, inst, anchors = [], [], [], {}
     for t in range(n_traj):
         for k in range(len(classes)):
             for v in range(views):
-                feats.append(protos[k] + 0.3 * rng.normal(size=cc.FEATURE_DIM))
+                feats.append(protos[k] + 0.3 * rng.normal(size=FEATURE_DIM))
                 traj.append(t)
                 inst.append(k + 1)
         anchors[t] = {1 + (t % len(classes)): classes[t % len(classes)],
@@ -364,18 +304,23 @@ def instance_cache(classes, n_traj=10, views=6, seed=0):
     return protos, cache, anchors
 
 
-@pytest.mark.parametrize("variant", ["words", "learned"])
-def test_train_propagated_writes_a_standard_calibrated_checkpoint(tmp_path, variant):
+def demos(cache, anchors, opened=None, openable=()) -> Demonstrations:
+    """In-memory inputs of the propagated recipe: each trajectory its own scene."""
+    return Demonstrations(cache, anchors, list(cache["dirs"]), opened or {}, list(openable))
+
+
+def test_train_propagated_writes_a_standard_calibrated_checkpoint(tmp_path):
     classes = vocabulary()[:4]
     protos, cache, anchors = instance_cache(classes, n_traj=12)
-    summary = cp.train_propagated(None, tmp_path, proposals_dir=None, variant=variant,
-                                  steps=60, batch_size=32, lr=2e-3, progress=False,
-                                  holdout=0.25, self_train=1, self_train_steps=20,
-                                  self_train_threshold=0.5, cache=cache, anchors=anchors)
-    assert summary["pairs"] > 0 and summary["holdout_pairs"] > 0
+    config = PropagatedConfig(steps=60, batch_size=32, lr=2e-3, holdout=0.25,
+                              self_train_steps=20, self_train_threshold=0.5)
+    summary = train_propagated(None, tmp_path, config, proposals_dir=None, progress=False,
+                               demonstrations=demos(cache, anchors))
+    assert summary["pairs"] > 0 and summary["holdout_pairs"] > 0 and summary["steps"] == 80
     assert summary["self_train_rounds"] and summary["self_train_rounds"][0]["pseudo_rows"] > 0
-    model = cc.ConceptModel.load(tmp_path)               # the agent's loader, unchanged
+    model = ConceptModel.load(tmp_path)                  # the agent's loader
     assert model.probability_mode == "calibrated" and model.config["recipe"] == "propagated"
+    assert model.config["recipe_config"] == dataclasses.asdict(config)
     assert sorted(model.config["word_counts"]) == sorted(classes)
     p = model.probabilities(protos)
     assert p.shape == (4, len(CATALOG)) and np.allclose(p.sum(1), 1, atol=1e-5)
@@ -386,18 +331,13 @@ def test_train_propagated_needs_anchors(tmp_path):
     classes = vocabulary()[:3]
     _, cache, _ = instance_cache(classes, n_traj=2)
     with pytest.raises(ValueError, match="no propagated"):
-        cp.train_propagated(None, tmp_path, proposals_dir=None, steps=2, progress=False,
-                            cache=cache, anchors={0: {}, 1: {}})
+        train_propagated(None, tmp_path, PropagatedConfig(steps=2), proposals_dir=None,
+                         progress=False, demonstrations=demos(cache, {0: {}, 1: {}}))
 
 
-def test_share_anchors_pools_a_scenes_demonstrations():
-    anchors = {0: {5: "Drawer"}, 1: {7: "Apple"}, 2: {5: "Cabinet"}, 3: {5: "Mug"}}
-    shared = cp.share_anchors(anchors, ["kitchen_1", "kitchen_1", "bath_2", "kitchen_1"])
-    # id 5 in kitchen_1: Drawer vs Mug is a tie -> dropped; other scenes untouched
-    assert shared[0] == shared[1] == shared[3] == {7: "Apple"}
-    assert shared[2] == {5: "Cabinet"}
-    held = cp.trajectory_holdout(["a", "b", "c", "d"], 0.5, groups=["s", "s", "t", "t"])
-    assert held in ({0, 1}, {2, 3})                      # whole scenes held out
+def test_holdout_by_scene_keeps_whole_scenes_out():
+    held = trajectory_holdout(["a", "b", "c", "d"], 0.5, groups=["s", "s", "t", "t"])
+    assert held in ({0, 1}, {2, 3})
 
 
 def test_opened_instances_and_openable_words(monkeypatch):
@@ -418,29 +358,33 @@ def test_openings_pseudo_label_only_openable_words(tmp_path):
     # an openable word (here classes[2], its true one, or classes[0])
     opened = {t: {3} for t in range(12)}
     anchors = {t: {i: w for i, w in a.items() if i != 3} for t, a in anchors.items()}
-    summary = cp.train_propagated(None, tmp_path, proposals_dir=None, variant="words",
-                                  steps=60, batch_size=32, lr=2e-3, progress=False,
-                                  holdout=0.25, self_train=1, self_train_steps=10,
-                                  self_train_threshold=0.99, cache=cache, anchors=anchors,
-                                  openings=True, opened=opened,
-                                  openable=[classes[0], classes[2]])
-    assert summary["self_train_rounds"][0]["pseudo_rows"] > 0
-    assert cc.ConceptModel.load(tmp_path).config["openings"] is True
+    config = PropagatedConfig(steps=60, batch_size=32, lr=2e-3, holdout=0.25,
+                              self_train_steps=10, self_train_threshold=0.99)
+    summary = train_propagated(None, tmp_path, config, proposals_dir=None, progress=False,
+                               demonstrations=demos(cache, anchors, opened,
+                                                    [classes[0], classes[2]]))
+    rows = summary["self_train_rounds"][0]["pseudo_rows"]
+    assert rows > 0
+    only_confident = train_propagated(None, tmp_path / "none", config, proposals_dir=None,
+                                      progress=False, demonstrations=demos(cache, anchors))
+    assert only_confident["self_train_rounds"][0]["pseudo_rows"] < rows
+
+
+TINY = PropagatedConfig(steps=5, batch_size=8, holdout=0.0, self_train=0)
 
 
 def finished_run(out) -> dict:
     """Train a tiny propagated run into ``out``; returns its keyword arguments."""
     _, cache, anchors = instance_cache(vocabulary()[:3], n_traj=4)
-    kw = dict(proposals_dir=None, variant="learned", steps=5, batch_size=8, progress=False,
-              holdout=0.0, cache=cache, anchors=anchors)
-    cp.train_propagated(None, out, **kw)
+    kw = dict(proposals_dir=None, progress=False, demonstrations=demos(cache, anchors))
+    train_propagated(None, out, TINY, **kw)
     return kw
 
 
 def test_train_propagated_leaves_a_finished_run_alone(tmp_path):
     kw = finished_run(tmp_path)
     before = (tmp_path / "concepts.pt").stat().st_mtime_ns
-    again = cp.train_propagated(None, tmp_path, **kw)
+    again = train_propagated(None, tmp_path, TINY, **kw)
     assert again["resumed_from"] == 5 and (tmp_path / "concepts.pt").stat().st_mtime_ns == before
 
 
@@ -449,29 +393,29 @@ def test_a_stopped_propagated_run_resumes_to_the_uninterrupted_result(tmp_path, 
     _, cache, anchors = instance_cache(classes, n_traj=12)
     # the stop falls after the self-training round (step 30): its pseudo-labels and the
     # sampler's state must come back from the checkpoint
-    kw = dict(proposals_dir=None, variant="learned", steps=30, batch_size=16, lr=2e-3,
-              progress=False, holdout=0.25, self_train=1, self_train_steps=20,
-              self_train_threshold=0.5, cache=cache, anchors=anchors, checkpoint_every=10)
+    config = PropagatedConfig(steps=30, batch_size=16, lr=2e-3, holdout=0.25,
+                              self_train_steps=20, self_train_threshold=0.5)
+    kw = dict(proposals_dir=None, progress=False, demonstrations=demos(cache, anchors),
+              checkpoint_every=10)
     whole = tmp_path / "whole"
-    cp.train_propagated(None, whole, **kw)
+    train_propagated(None, whole, config, **kw)
 
-    real_save, saves = cp._save_propagated, []
+    real_save = rprop._save
 
-    def save_then_stop(*args, **kwargs):
-        real_save(*args, **kwargs)
-        saves.append(args[6])
-        if args[6] == 40:
+    def save_then_stop(out, learner, step, *args, **kwargs):
+        real_save(out, learner, step, *args, **kwargs)
+        if step == 40:
             raise KeyboardInterrupt
 
     stopped = tmp_path / "stopped"
-    monkeypatch.setattr(cp, "_save_propagated", save_then_stop)
+    monkeypatch.setattr(rprop, "_save", save_then_stop)
     with pytest.raises(KeyboardInterrupt):
-        cp.train_propagated(None, stopped, **kw)
-    monkeypatch.setattr(cp, "_save_propagated", real_save)
+        train_propagated(None, stopped, config, **kw)
+    monkeypatch.setattr(rprop, "_save", real_save)
     assert load(stopped / "concepts.pt")["step"] == 40
-    summary = cp.train_propagated(None, stopped, **kw)
+    summary = train_propagated(None, stopped, config, **kw)
     assert summary["resumed_from"] == 40 and summary["steps"] == 50
-    assert summary["self_train_rounds"] == cp.train_propagated(None, whole, **kw)[
+    assert summary["self_train_rounds"] == train_propagated(None, whole, config, **kw)[
         "self_train_rounds"]
     a, b = load(whole / "concepts.pt"), load(stopped / "concepts.pt")
     assert a["step"] == b["step"] == 50 and "resume" not in b
@@ -480,12 +424,35 @@ def test_a_stopped_propagated_run_resumes_to_the_uninterrupted_result(tmp_path, 
     assert torch.equal(a["targets"], b["targets"]) and a["history"] == b["history"]
 
 
-def test_a_finished_run_without_cues_is_not_taken_for_one_with(tmp_path):
+def test_a_run_of_other_settings_or_features_is_refused_by_name(tmp_path):
     kw = finished_run(tmp_path)
-    assert not cc.ConceptModel.load(tmp_path).metric_cues
-    again = cp.train_propagated(None, tmp_path, depth_dir="runs/models/depth", **kw)
-    assert again["resumed_from"] == 0
-    assert cc.ConceptModel.load(tmp_path).metric_cues
+    assert not ConceptModel.load(tmp_path).metric_cues
+    with pytest.raises(ValueError, match=r"other settings \(steps 5 -> 6\)"):
+        train_propagated(None, tmp_path, dataclasses.replace(TINY, steps=6), **kw)
+    with pytest.raises(ValueError, match="other features"):
+        train_propagated(None, tmp_path, TINY, depth_dir="runs/models/depth", **kw)
+    paper = tmp_path / "paper"
+    _, cache, samples = synthetic_set(vocabulary()[:4], n_frames=8)
+    train_concepts(None, paper, PaperConfig(steps=1, batch_size=2), proposals_dir=None,
+                   progress=False, samples=samples, cache=cache)
+    with pytest.raises(ValueError, match="not a checkpoint of the propagated recipe"):
+        train_propagated(None, paper, TINY, **kw)
+
+
+def test_propagated_recipe_reads_the_settings_of_older_checkpoints():
+    # before the config, ``steps`` held the total and ``base_steps`` the steps
+    old = {"config": {"recipe": "propagated", "variant": "words", "steps": 1000,
+                      "base_steps": 500, "seed": 0, "batch_size": 128, "lr": 5e-4,
+                      "language_model": "all-MiniLM-L6-v2", "stride": 1, "min_area": 0.002,
+                      "balance": 0.5, "self_train": 1, "self_train_steps": 500,
+                      "self_train_threshold": 0.9, "holdout": 0.1, "share_scenes": False,
+                      "openings": True, "holdout_scenes": True, "metric_cues": True}}
+    assert rprop.stored_config(old) == PropagatedConfig()
+    inputs = {"metric_cues": True, "descriptor": {"kind": "pooled"}}
+    rprop.check_previous(old, PropagatedConfig(), inputs, "concepts.pt")
+    with pytest.raises(ValueError, match="removed option \\(share_scenes=True\\)"):
+        rprop.check_previous({"config": dict(old["config"], share_scenes=True)},
+                             PropagatedConfig(), inputs, "concepts.pt")
 
 
 class _Oracle:
@@ -501,21 +468,21 @@ class _Oracle:
             raise KeyboardInterrupt
         ids = [i for i in np.unique(inst) if i > 0]
         masks = np.stack([inst == i for i in ids])
-        feats = np.stack([np.resize(rgb[m].mean(0), cc.FEATURE_DIM) for m in masks])
+        feats = np.stack([np.resize(rgb[m].mean(0), FEATURE_DIM) for m in masks])
         return Proposals(masks, np.ones(len(ids), np.float32), feats.astype(np.float32))
 
 
 def test_instance_extraction_resumes_where_it_stopped(tmp_path):
     from tests.tools.test_evaluate_perception import write_split
     write_split(tmp_path / "data", split="train", n_traj=5, n_frames=2)
-    full = cp.extract_instances(tmp_path / "data", "train", _Oracle(), progress=False)
+    full = extract_instances(tmp_path / "data", "train", _Oracle(), progress=False)
     partial = tmp_path / "part.pt"
     with pytest.raises(KeyboardInterrupt):                 # stopped in trajectory 4
-        cp.extract_instances(tmp_path / "data", "train", _Oracle(stop_after=7),
+        extract_instances(tmp_path / "data", "train", _Oracle(stop_after=7),
                              progress=False, partial=partial, save_every=2)
     assert partial.exists()
     rest = _Oracle()
-    resumed = cp.extract_instances(tmp_path / "data", "train", rest, progress=False,
+    resumed = extract_instances(tmp_path / "data", "train", rest, progress=False,
                                    partial=partial, save_every=2)
     assert rest.calls == 2 * 5 - 2 * 2                     # trajectories 0-1 not redone
     assert resumed["dirs"] == full["dirs"]
@@ -535,9 +502,9 @@ def test_instance_cache_is_not_reused_for_a_split_that_grew(tmp_path, monkeypatc
     models = []
     monkeypatch.setattr(pr.ProposalModel, "load", lambda d, encoder_dir=None: models.append(_Oracle()) or models[-1])
     write_split(data, split="train", n_traj=3, n_frames=2)
-    first = cp.cached_instances(data, "train", props, progress=False)
-    again = cp.cached_instances(data, "train", props, progress=False)
+    first = cached_instances(data, "train", props, progress=False)
+    again = cached_instances(data, "train", props, progress=False)
     assert len(models) == 1 and list(again["dirs"]) == list(first["dirs"])  # cache hit
     write_split(data, split="train", n_traj=1, n_frames=2, start=3)
-    grown = cp.cached_instances(data, "train", props, progress=False)
+    grown = cached_instances(data, "train", props, progress=False)
     assert len(models) == 2 and len(grown["dirs"]) == 4 and grown["traj"].max() == 3

@@ -6,7 +6,7 @@ from ecl_agent import checkpoint
 from ecl_agent import metric_cues as mc
 from ecl_agent import object_encoder as oe
 from ecl_agent import proposal_net as pn
-from ecl_agent.concepts import proposal_geometry
+from ecl_agent.proposal_net import feature_geometry as proposal_geometry
 from ecl_agent.proposals import ProposalModel, descriptor_identity, load_for
 
 SMALL = oe.EncoderConfig(crop=16, widths=(8, 16), embed_dim=16, head_dim=8, batch=8,
@@ -129,7 +129,7 @@ def test_a_proposal_model_with_an_encoder_describes_with_it(tmp_path):
     crop = ProposalModel.load(tmp_path / "props", tmp_path / "enc").oracle(rgb, inst)
     want = pooled.features + oe.describe(oe.load_encoder(tmp_path / "enc"), rgb, inst[None] == 3)
     assert np.allclose(crop.features, want, atol=1e-6)        # pooled + the crop embedding
-    geo = proposal_geometry(torch.from_numpy(crop.features))  # read as the paper recipe does
+    geo = proposal_geometry(torch.from_numpy(crop.features))  # the geometry reads back
     assert torch.allclose(geo, proposal_geometry(torch.from_numpy(pooled.features)), atol=1e-5)
     ident = descriptor_identity(tmp_path / "enc")
     assert ident["kind"] == "pooled+encoder" and len(ident["sha256"]) == 64

@@ -5,6 +5,7 @@ import torch
 from ecl_agent import checkpoint
 from ecl_agent import proposal_net as pn
 from ecl_agent.proposals import (
+    ProposalConfig,
     ProposalModel,
     Proposals,
     colour_regions,
@@ -121,8 +122,9 @@ def test_bad_input_names_the_culprit():
 def test_training_resumes_and_is_deterministic(tmp_path, monkeypatch):
     cache = tiny_cache()
     a, b = tmp_path / "a", tmp_path / "b"
-    kw = dict(steps=4, batch_size=1, checkpoint_every=2, progress=False, cache=cache)
-    train_proposals(None, a, **kw)
+    kw = dict(checkpoint_every=2, progress=False, cache=cache)
+    cfg = ProposalConfig(steps=4, batch_size=1)
+    train_proposals(None, a, cfg, **kw)
     calls = {"n": 0}
     real = pn.losses
 
@@ -133,16 +135,36 @@ def test_training_resumes_and_is_deterministic(tmp_path, monkeypatch):
         return real(out, tgt)
     monkeypatch.setattr(pn, "losses", interrupted)
     with pytest.raises(KeyboardInterrupt):
-        train_proposals(None, b, **kw)
+        train_proposals(None, b, cfg, **kw)
     monkeypatch.setattr(pn, "losses", real)
     assert checkpoint.load(b / "proposals.pt")["step"] == 2
-    resumed = train_proposals(None, b, **kw)
+    resumed = train_proposals(None, b, cfg, **kw)
     assert resumed["resumed_from"] == 2
     wa, wb = checkpoint.load(a / "proposals.pt"), checkpoint.load(b / "proposals.pt")
     assert wa["step"] == wb["step"] == 4
     for k, v in wa["model"].items():
         assert torch.equal(v, wb["model"][k]), k
     assert ProposalModel.load(a).config["steps"] == 4
+    assert wa["proposal_config"] == {"steps": 4, "batch_size": 1, "lr": 2e-3, "frame_stride": 2,
+                                     "max_frames": 8000, "seed": 0}
+
+
+def test_training_refuses_a_checkpoint_of_other_settings(tmp_path):
+    cache = tiny_cache()
+    train_proposals(None, tmp_path, ProposalConfig(steps=2, batch_size=1), progress=False,
+                    cache=cache)
+    with pytest.raises(ValueError, match=r"other settings \(steps 2 -> 3, lr 0.002 -> 0.001\)"):
+        train_proposals(None, tmp_path, ProposalConfig(steps=3, batch_size=1, lr=1e-3),
+                        progress=False, cache=cache)
+    with pytest.raises(ValueError, match="batch_size: expected >= 1"):
+        ProposalConfig(batch_size=0)
+
+
+def test_settings_of_a_checkpoint_before_the_config_are_read_back(tmp_path):
+    from ecl_agent.proposals import stored_config
+    old = {"config": {"data": "D", "split": "train", "steps": 800, "batch_size": 16, "seed": 0,
+                      "lr": 2e-3, "frame_stride": 2, "max_frames": 8000, "input_size": 128}}
+    assert stored_config(old) == ProposalConfig(steps=800)
 
 
 def test_snapping_makes_a_split_surface_whole_and_follows_its_edges():

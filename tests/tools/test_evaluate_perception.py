@@ -1,11 +1,13 @@
 import json
+import shutil
 
 import numpy as np
 import pytest
 import torch
 
-from ecl_agent.concepts import train_concepts, vocabulary
-from ecl_agent.proposals import train_proposals
+from ecl_agent.concept_recipe_paper import PaperConfig, train_concepts
+from ecl_agent.concept_words import vocabulary
+from ecl_agent.proposals import ProposalConfig, train_proposals
 from ecl_sim import dataset as ds
 from tests.ecl_agent.test_concepts import synthetic_set
 from tests.ecl_agent.test_proposals import synthetic_frame, tiny_cache
@@ -44,11 +46,11 @@ def write_split(root, split="valid_unseen", n_traj=2, n_frames=3, start=0):
 @pytest.fixture()
 def tiny_models(tmp_path):
     models = tmp_path / "models"
-    train_proposals(None, models / "proposals", steps=2, batch_size=2, progress=False,
-                    cache=tiny_cache())
+    train_proposals(None, models / "proposals", ProposalConfig(steps=2, batch_size=2),
+                    progress=False, cache=tiny_cache())
     _, cache, samples = synthetic_set(vocabulary()[:4], n_frames=8)
-    train_concepts(None, models / "concepts", proposals_dir=None, variant="learned", steps=2,
-                   batch_size=4, progress=False, samples=samples, cache=cache)
+    train_concepts(None, models / "concepts", PaperConfig(steps=2, batch_size=4),
+                   proposals_dir=None, progress=False, samples=samples, cache=cache)
     return models
 
 
@@ -114,14 +116,14 @@ def write_demos(root, split="train", n_traj=4, n_frames=3):
 
 
 def test_propagated_recipe_end_to_end_through_the_cli(tmp_path, tiny_models, capsys):
-    from ecl_agent import concepts as cc
+    from ecl_agent import concept_model as cc
     from tools import train_perception
     data = tmp_path / "data"
     write_demos(data)
     write_split(data)
     out = tmp_path / "prop"
     assert train_perception.main([
-        "concepts", "--recipe", "propagated", "--variant", "learned", "--openings",
+        "concepts", "--recipe", "propagated",
         "--data", str(data), "--proposals-dir", str(tiny_models / "proposals"),
         "--out", str(out), "--steps", "4", "--self-train", "1", "--self-train-steps", "2",
         "--batch-size", "8", "--holdout", "0", "--no-progress"]) == 0
@@ -142,7 +144,7 @@ def test_metric_cue_concepts_train_and_evaluate_through_the_cli(tmp_path, tiny_m
     """--depth-dir: the concept features carry metric cues from that depth model; the
     model says so, and evaluate-perception computes them with the models' depth/."""
     from ecl_agent import checkpoint
-    from ecl_agent import concepts as cc
+    from ecl_agent import concept_model as cc
     from ecl_agent.depth_net import DepthNet
     from tests.ecl_agent.test_depth import TINY, TINY_NET
     from tools import train_perception
@@ -153,8 +155,9 @@ def test_metric_cue_concepts_train_and_evaluate_through_the_cli(tmp_path, tiny_m
     write_demos(data)
     write_split(data)
     out = tiny_models / "concepts"
+    shutil.rmtree(out)                     # the fixture's paper-recipe run is not resumed
     assert train_perception.main([
-        "concepts", "--recipe", "propagated", "--variant", "learned", "--data", str(data),
+        "concepts", "--recipe", "propagated", "--data", str(data),
         "--proposals-dir", str(tiny_models / "proposals"), "--depth-dir",
         str(tiny_models / "depth"), "--out", str(out), "--steps", "4", "--self-train", "0",
         "--batch-size", "8", "--holdout", "0", "--no-progress"]) == 0
