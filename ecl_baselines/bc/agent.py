@@ -1,0 +1,68 @@
+"""``BCAgent``: the trained policy behind the benchmark's agent protocol
+(:mod:`ecl_sim.agent`), access ``sensors`` (it reads ``rgb`` only).
+
+On ``reset`` it encodes the instruction (goal, then the steps) once; on each ``act`` it
+encodes the new frame (resized to the policy's side), runs the causal transformer over
+the last ``max_frames`` time steps and takes the most likely action (greedy: its actions
+depend on nothing but the episode). For an interaction, the pointer's best cell becomes
+a pixel mask of the full frame (:func:`ecl_baselines.bc.masks.cell_mask`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from ecl_baselines.bc.checkpoint import load_policy
+from ecl_baselines.bc.frames import resize_frame, to_tensor
+from ecl_baselines.bc.language import InstructionTokens, instruction_text
+from ecl_baselines.bc.masks import cell_mask
+from ecl_baselines.bc.model import START
+from ecl_sim.actions import ACTIONS, INTERACTION
+
+
+class BCAgent:
+    access = "sensors"
+
+    def __init__(self, model, cfg, tokens: InstructionTokens, name: str = "bc-et"):
+        self.model, self.cfg, self.tokens, self.name = model.eval(), cfg, tokens, name
+        self._lang = None
+        self._vecs: list[torch.Tensor] = []
+        self._prev: list[int] = []
+
+    def reset(self, start) -> None:
+        text = instruction_text(start.instruction, start.step_instructions)
+        self._lang = torch.from_numpy(self.tokens.states([text])[0]).unsqueeze(0)
+        self._vecs, self._prev = [], [START]
+
+    @torch.no_grad()
+    def act(self, observation: dict) -> dict:
+        if self._lang is None:
+            raise RuntimeError("BCAgent.act before reset")
+        rgb = np.asarray(observation["rgb"])
+        x = to_tensor(resize_frame(rgb, self.cfg.image_size)).unsqueeze(0)
+        vec, skips = self.model.frames(x)
+        self._vecs.append(vec[0])
+        keep = self.cfg.max_frames
+        vecs = torch.stack(self._vecs[-keep:]).unsqueeze(0)
+        prev = torch.tensor(self._prev[-keep:]).unsqueeze(0)
+        n_lang, n_time = self._lang.shape[1], vecs.shape[1]
+        hidden = self.model(self._lang, torch.zeros(1, n_lang, dtype=torch.bool), vecs, prev,
+                            torch.zeros(1, n_time, dtype=torch.bool))[0, -1]
+        index = int(self.model.action_logits(hidden).argmax())
+        name = ACTIONS[index]
+        self._prev.append(index)
+        if name not in INTERACTION:
+            return {"action": name}
+        ptr = self.model.pointer_logits(hidden.unsqueeze(0),
+                                        self.model.frames.pointer_features(skips))
+        cell = int(ptr[0].argmax())
+        return {"action": name, "mask": cell_mask(rgb, cell, self.cfg.grid)}
+
+
+def load_agent(model_dir: str | Path, name: str = "bc-et") -> BCAgent:
+    """The agent of the policy in ``model_dir`` (``policy.pt``)."""
+    model, cfg, _ = load_policy(model_dir)
+    return BCAgent(model, cfg, InstructionTokens(cfg.max_tokens), name=name)

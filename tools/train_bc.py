@@ -1,0 +1,66 @@
+"""``ecl train bc``: the behaviour-cloning baseline (E.T.-style) on demonstrations. Every
+flag but ``--data``, ``--out``, ``--limit``, ``--threads`` and ``--no-progress`` is a field of
+:class:`ecl_baselines.bc.config.BCConfig`, with its default stated there once.
+
+    ecl train bc --data runs/data --out runs/models [--arch et] [--steps 3000]
+
+The policy goes to ``OUT/bc_<arch>/policy.pt`` (rerunning resumes from it), where
+``ecl evaluate --agent bc-<arch> --models OUT`` finds it.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import fields
+from pathlib import Path
+
+try:
+    import ecl_baselines  # noqa: F401
+except ImportError:  # an editable install made before ecl_baselines existed maps only the
+    # older packages; the checkout's root holds it (`pip install -e .` makes this moot)
+    sys.path.append(str(Path(__file__).resolve().parents[1]))
+
+from ecl_baselines.bc.config import ARCHS, BCConfig  # noqa: E402
+
+
+def model_dir(models: str | Path, arch: str) -> Path:
+    """Where the policy of ``arch`` lives in a models directory."""
+    return Path(models) / f"bc_{arch}"
+
+
+def add_arguments(p) -> None:
+    p.add_argument("--data", required=True, help="dataset root (holds the train split)")
+    p.add_argument("--out", required=True,
+                   help="models directory (the policy goes to OUT/bc_<arch>; resumes)")
+    defaults = BCConfig()
+    for f in fields(BCConfig):
+        value = getattr(defaults, f.name)
+        flag = "--" + f.name.replace("_", "-")
+        help_ = f.metadata.get("help", "")
+        if f.name == "arch":
+            p.add_argument(flag, choices=list(ARCHS), default=value,
+                           help=f"{help_} (default {value})")
+        elif isinstance(value, tuple):
+            p.add_argument(flag, type=int, nargs="+", default=list(value),
+                           help=f"{help_} (default {' '.join(map(str, value))})")
+        else:
+            p.add_argument(flag, type=type(value), default=value,
+                           help=f"{help_} (default {value})")
+    p.add_argument("--limit", type=int, default=None,
+                   help="train on the first N demonstrations only")
+    p.add_argument("--threads", type=int, default=1, help="torch threads")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    # where `ecl train`'s provenance record goes: the policy's own directory
+    p.set_defaults(module_dir=lambda a: model_dir(a.out, a.arch))
+
+
+def config_of(args) -> BCConfig:
+    return BCConfig.from_dict({f.name: getattr(args, f.name) for f in fields(BCConfig)})
+
+
+def run(args) -> dict:
+    import torch
+    from ecl_baselines.bc.train import train_bc
+    torch.set_num_threads(max(1, args.threads))
+    return train_bc(args.data, model_dir(args.out, args.arch), config_of(args),
+                    progress=not args.no_progress, limit=args.limit)
