@@ -37,7 +37,7 @@ BUDGETS = {"demo": DEMO_STEPS, "paper": PAPER_STEPS}
 
 def _modules() -> dict:
     """name -> (help, add_arguments, run) of every trainable module."""
-    from tools import parse_cmd, train_depth, train_encoder, train_perception
+    from tools import parse_cmd, train_bc, train_depth, train_encoder, train_perception
     return {
         "depth": ("monocular depth with uncertainty (self-supervised; --supervised for the "
                   "depth-label variant)", train_depth.add_arguments, train_depth.run),
@@ -52,6 +52,8 @@ def _modules() -> dict:
         "prior": ("the search priors (averaged demo maps; where hidden things were kept)",
                   add_prior_arguments,
                   run_prior),
+        "bc": ("the behaviour-cloning baseline (E.T.-style) into OUT/bc_<arch>",
+               train_bc.add_arguments, train_bc.run),
     }
 
 
@@ -193,7 +195,10 @@ def _run_module(module: str, argv: list[str]) -> dict:
 
 
 def module_dir(args) -> Path:
-    """Where a module's training writes (the prior goes into MODELS/prior)."""
+    """Where a module's training writes (the prior goes into MODELS/prior; a module may
+    name its own with a ``module_dir(args)`` default)."""
+    if callable(getattr(args, "module_dir", None)):
+        return Path(args.module_dir(args))
     return Path(args.models) / "prior" if getattr(args, "models", None) and \
         not getattr(args, "out", None) else Path(args.out)
 
