@@ -13,13 +13,15 @@ from __future__ import annotations
 from pathlib import Path
 
 AGENTS: tuple[str, ...] = ("ecl", "ecl-depth", "ecl-paper-recipe", "ecl-oracle", "expert",
-                           "noop", "random")
+                           "noop", "random", "bc-et")
 NO_MODELS: tuple[str, ...] = ("expert", "noop", "random")  # agents that load nothing
 DEPTH_DIR = {"ecl": "depth", "ecl-depth": "depth_supervised", "ecl-paper-recipe": "depth"}
 # ecl and ecl-depth: the propagated recipe (instance-id tracking, instance-mask
 # features); ecl-paper-recipe: the paper's frame-level matching on predicted proposals
 CONCEPTS_DIR = {"ecl": "concepts", "ecl-depth": "concepts", "ecl-paper-recipe": "concepts_paper"}
 ENCODER_DIR = "encoder"  # the object encoder, when the concepts were trained on its features
+# the end-to-end baselines (ecl_baselines.bc, `ecl train bc --out MODELS`): one directory each
+BC_DIRS = {"bc-et": "bc_et"}
 
 
 def _need(models: Path, sub: str) -> Path:
@@ -27,6 +29,14 @@ def _need(models: Path, sub: str) -> Path:
     if not path.is_dir():
         raise FileNotFoundError(f"{path}: missing; train it with `ecl train {sub.split('_')[0]}"
                                 f" --out {path}` or `ecl train all --out {models}`")
+    return path
+
+
+def _need_bc(models: Path, name: str) -> Path:
+    path = models / BC_DIRS[name]
+    if not path.is_dir():
+        raise FileNotFoundError(f"{path}: missing; train it with `ecl train bc --data DATA "
+                                f"--out {models} --arch {name.split('-', 1)[1]}`")
     return path
 
 
@@ -73,6 +83,9 @@ def require_models(name: str, models: str | Path | None) -> None:
         return
     if models is None:
         raise ValueError(f"agent {name!r} needs --models DIR (trained modules)")
+    if name in BC_DIRS:
+        _need_bc(Path(models), name)
+        return
     _need(Path(models), "parser")
     if name != "ecl-oracle":
         for sub in (DEPTH_DIR[name], "proposals", CONCEPTS_DIR[name]):
@@ -84,6 +97,8 @@ def model_dirs(name: str, models: str | Path | None) -> dict[str, Path]:
     require_models(name, models)
     if name in NO_MODELS:
         return {}
+    if name in BC_DIRS:
+        return {BC_DIRS[name]: Path(models) / BC_DIRS[name]}
     subs = ["parser"] + ([] if name == "ecl-oracle" else [DEPTH_DIR[name], "proposals",
                                                          CONCEPTS_DIR[name]])
     optional = ["prior"] if name == "ecl-oracle" else [ENCODER_DIR, "prior"]
@@ -100,6 +115,9 @@ def make_agent(name: str, models: str | Path | None = None, fusion: str = "bayes
     if name in ("noop", "random"):
         from ecl_sim.floor_agents import NoopAgent, RandomAgent
         return NoopAgent() if name == "noop" else RandomAgent()
+    if name in BC_DIRS:
+        from ecl_baselines.bc.agent import load_agent
+        return load_agent(Path(models) / BC_DIRS[name], name=name)
     from ecl_agent.agent import ECLAgent
     from ecl_agent.parser import ParserModel
     models = Path(models)
