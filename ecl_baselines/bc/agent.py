@@ -6,6 +6,12 @@ encodes the new frame (resized to the policy's side), runs the causal transforme
 the last ``max_frames`` time steps and takes the most likely action (greedy: its actions
 depend on nothing but the episode). For an interaction, the pointer's best cell becomes
 a pixel mask of the full frame (:func:`ecl_baselines.bc.masks.cell_mask`).
+
+As E.T.'s evaluation does ("obstruction detection"), a ``MoveAhead`` chosen right after
+a failed action becomes whichever of ``RotateLeft`` / ``RotateRight`` the policy rates
+higher (``turn_when_blocked``): the demonstrations hold no failed actions, so without
+it a blocked policy walks into the wall until the episode's failure limit. The action
+taken is the one the policy sees as its previous action.
 """
 
 from __future__ import annotations
@@ -20,14 +26,19 @@ from ecl_baselines.bc.frames import resize_frame, to_tensor
 from ecl_baselines.bc.language import InstructionTokens, instruction_text
 from ecl_baselines.bc.masks import cell_mask
 from ecl_baselines.bc.model import START
-from ecl_sim.actions import ACTIONS, INTERACTION
+from ecl_sim.actions import ACTION_INDEX, ACTIONS, INTERACTION
+
+MOVE_AHEAD, TURN_LEFT, TURN_RIGHT = (ACTION_INDEX[a] for a in
+                                     ("MoveAhead", "RotateLeft", "RotateRight"))
 
 
 class BCAgent:
     access = "sensors"
 
-    def __init__(self, model, cfg, tokens: InstructionTokens, name: str = "bc-et"):
+    def __init__(self, model, cfg, tokens: InstructionTokens, name: str = "bc-et",
+                 turn_when_blocked: bool = True):
         self.model, self.cfg, self.tokens, self.name = model.eval(), cfg, tokens, name
+        self.turn_when_blocked = turn_when_blocked
         self._lang = None
         self._vecs: list[torch.Tensor] = []
         self._prev: list[int] = []
@@ -51,7 +62,11 @@ class BCAgent:
         n_lang, n_time = self._lang.shape[1], vecs.shape[1]
         hidden = self.model(self._lang, torch.zeros(1, n_lang, dtype=torch.bool), vecs, prev,
                             torch.zeros(1, n_time, dtype=torch.bool))[0, -1]
-        index = int(self.model.action_logits(hidden).argmax())
+        logits = self.model.action_logits(hidden)
+        index = int(logits.argmax())
+        if (self.turn_when_blocked and index == MOVE_AHEAD
+                and not observation.get("last_action_success", True)):
+            index = TURN_LEFT if logits[TURN_LEFT] >= logits[TURN_RIGHT] else TURN_RIGHT
         name = ACTIONS[index]
         self._prev.append(index)
         if name not in INTERACTION:

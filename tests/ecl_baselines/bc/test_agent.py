@@ -91,3 +91,15 @@ def test_ecl_train_bc_writes_the_policy_and_its_provenance(one_demo, tmp_path):
     assert (tmp_path / "bc_et" / "policy.pt").is_file()
     assert (tmp_path / "bc_et" / "provenance.json").is_file()
     assert not (tmp_path / "provenance.json").exists()
+
+
+def test_a_blocked_move_becomes_the_policys_likelier_turn(tmp_path):
+    _save_policy(tmp_path / "bc_et", favour="MoveAhead")
+    agent = make_agent("bc-et", tmp_path)
+    agent.reset(EpisodeStart("go", [], 64, 64))
+    frame = np.zeros((64, 64, 3), np.uint8)
+    assert agent.act({"rgb": frame, "last_action_success": True}) == {"action": "MoveAhead"}
+    turned = agent.act({"rgb": frame, "last_action_success": False})["action"]
+    assert turned in ("RotateLeft", "RotateRight")
+    agent.turn_when_blocked = False
+    assert agent.act({"rgb": frame, "last_action_success": False}) == {"action": "MoveAhead"}
