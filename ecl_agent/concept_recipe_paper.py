@@ -50,6 +50,10 @@ from ecl_agent.proposals import descriptor_identity
 RECIPE = "paper"
 BEFORE, AFTER, HELD_STRIDE = 4, 2, 3
 FEATURE_MODE = "predicted"   # the proposal network's proposals (the cache key names it)
+# what checkpoints of removed options stored (they are refused, not resumed)
+REMOVED_OPTIONS = {"variant": "words", "proposals": FEATURE_MODE, "objective": "mse",
+                   "warmup": 0.0, "prior": 0.0, "negatives": 0.0, "curriculum": 0.0,
+                   "anchored": False, "unit_output": False}
 
 
 @dataclass(frozen=True)
@@ -270,10 +274,13 @@ def check_resumable(prev: dict, config: PaperConfig, descriptor: dict, path: Pat
     """Refuse to continue a checkpoint of another recipe, other settings (``steps`` may
     grow) or other proposal features."""
     pc = prev.get("config", {})
-    if pc.get("recipe", RECIPE) != RECIPE or pc.get("unit_output") \
-            or pc.get("objective", "mse") != "mse" or pc.get("variant", "words") != "words":
-        raise ValueError(f"{path}: not a checkpoint of the paper recipe with word targets "
-                         f"and the MSE objective; train into a new --out")
+    if pc.get("recipe", RECIPE) != RECIPE:           # older paper checkpoints name none
+        raise ValueError(f"{path}: not a checkpoint of the paper recipe (recipe "
+                         f"{pc['recipe']!r}); train into a new --out")
+    removed = [f"{k}={pc[k]!r}" for k, v in REMOVED_OPTIONS.items() if k in pc and pc[k] != v]
+    if removed:
+        raise ValueError(f"{path}: trained with a removed option ({', '.join(removed)}); "
+                         "train into a new --out")
     configs.refuse_changes(path, stored_config(prev), config, ignore=("steps",))
     before = pc.get("descriptor") or {"kind": "pooled"}
     if before != descriptor:

@@ -126,9 +126,12 @@ def test_paper_recipe_reads_the_settings_of_older_checkpoints():
                       "lr": 5e-4, "language_model": "all-MiniLM-L6-v2", "holdout": 0.1,
                       "objective": "mse", "anchored": False, "samples": 10}}
     assert rp.stored_config(old) == PaperConfig()
-    with pytest.raises(ValueError, match="MSE objective"):        # a removed option
-        rp.check_resumable({"config": dict(old["config"], objective="ce",
-                                           unit_output=True)},
+    rp.check_resumable(old, PaperConfig(steps=2000), {"kind": "pooled"}, "concepts.pt")
+    with pytest.raises(ValueError, match=r"removed option \(objective='ce', anchored=True\)"):
+        rp.check_resumable({"config": dict(old["config"], objective="ce", anchored=True)},
+                           PaperConfig(), {"kind": "pooled"}, "concepts.pt")
+    with pytest.raises(ValueError, match="not a checkpoint of the paper recipe"):
+        rp.check_resumable({"config": dict(old["config"], recipe="propagated")},
                            PaperConfig(), {"kind": "pooled"}, "concepts.pt")
 
 
