@@ -11,9 +11,10 @@ Generation runs in two stages so that seen splits can reuse training layouts:
    compatible receptacle regions (counters, shelves, inside cabinets, drawers and
    the fridge, into bowls and pots...) without overlap, with initial states.
 
-:func:`sample_scene` wraps both with validation (:mod:`ecl_sim.validate`): a
-layout or placement that fails is resampled with the next attempt number and
-the reason is counted; nothing invalid is returned.
+:func:`ecl_sim.scene_sampler.sample_scene` wraps both with validation
+(:mod:`ecl_sim.validate`): a layout or placement that fails is resampled with the next
+attempt number and the reason is counted; nothing invalid is returned. This module is
+stage 1; stage 2 is :mod:`ecl_sim.placement`.
 
 All randomness comes from ``numpy.random.default_rng`` seeded with the seeds and
 the attempt number, so a seed fixes a scene exactly.
@@ -28,11 +29,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ecl_sim import meshes
-from ecl_sim.catalog import CATALOG
 from ecl_sim.geometry import (Rect, footprint, local_to_world, polygon_bounds, polygon_edges,
                               rect_in_polygon, rects_overlap, rotate)
 from ecl_sim.materials import sample_materials
-from ecl_sim.spec import AgentStart, FixtureSpec, ObjectSpec, Pose, SceneSpec
+from ecl_sim.spec import FixtureSpec, Pose
 
 COUNTER_HEIGHT = 0.9
 COUNTER_DEPTH = 0.58
@@ -301,7 +301,7 @@ def _kitchen(room: _Room) -> None:
         if run is not None:
             tops.append(run)
     if not tops:
-        raise _Reject("no counter run fits")
+        raise AttemptRejected("no counter run fits")
     free_modules = []
     for top, placed in tops:
         for kind, w, x in placed:
@@ -313,7 +313,7 @@ def _kitchen(room: _Room) -> None:
                 free_modules.append((top, w, x))
     kinds = {k for _, placed in tops for k, _, _ in placed}
     if "sink" not in kinds or "stove" not in kinds:
-        raise _Reject("sink or stove module missing")
+        raise AttemptRejected("sink or stove module missing")
     _fridge(room, fridge_size)
     # Appliances on free counter modules, at the back.
     order = rng.permutation(len(free_modules))
@@ -330,7 +330,7 @@ def _kitchen(room: _Room) -> None:
 def _fridge(room: _Room, size) -> None:
     spot = _find_wall_spot(room, size[0], size[1] + 0.02, clearance=0.9)
     if spot is None:
-        raise _Reject("fridge does not fit")
+        raise AttemptRejected("fridge does not fit")
     pose, _ = spot
     _claim(room, pose, size, clearance=0.9)
     room.add("Fridge", pose, size)
@@ -413,14 +413,14 @@ def _bathroom(room: _Room) -> None:
     tub = meshes.sample_size("BathtubBasin", rng)
     spot = _find_wall_spot(room, tub[0], tub[1], clearance=0.6)
     if spot is None:
-        raise _Reject("bathtub does not fit")
+        raise AttemptRejected("bathtub does not fit")
     _claim(room, spot[0], tub, clearance=0.6)
     room.add("BathtubBasin", spot[0], tub)
     _towel_holder(room, "TowelHolder", "Towel", z=(1.0, 1.25))
     toilet = meshes.sample_size("Toilet", rng)
     spot = _find_wall_spot(room, toilet[0] + 0.3, toilet[1], clearance=0.6)
     if spot is None:
-        raise _Reject("toilet does not fit")
+        raise AttemptRejected("toilet does not fit")
     _claim(room, spot[0], (toilet[0] + 0.3, toilet[1]), clearance=0.6)
     room.add("Toilet", spot[0], toilet)
     hanger = meshes.sample_size("ToiletPaperHanger", rng)
@@ -449,7 +449,7 @@ def _vanity(room: _Room) -> None:
         modules.append(("drawers", _uniform(rng, 0.4, 0.55)))
     run = _counter_run(room, modules, height=_uniform(rng, 0.8, 0.88), depth=0.55)
     if run is None:
-        raise _Reject("vanity does not fit")
+        raise AttemptRejected("vanity does not fit")
     top, placed = run
     for kind, w, x in placed:
         if kind == "sink":
@@ -475,8 +475,9 @@ def _towel_holder(room: _Room, holder: str, item: str, z: tuple[float, float]) -
     room.add(holder, pose, size)
 
 
-class _Reject(Exception):
-    """Internal: a layout or placement attempt failed; the message is the reason."""
+class AttemptRejected(Exception):
+    """A layout or placement attempt failed; the message is the reason (the next attempt
+    is sampled: :mod:`ecl_sim.scene_sampler`)."""
 
 
 # --- stage 1 --------------------------------------------------------------------------------
@@ -486,7 +487,7 @@ def layout_id_for(room_type: str, layout_seed: int) -> str:
 
 
 def generate_layout(room_type: str, layout_seed: int, attempt: int = 0) -> Layout:
-    """One layout attempt (may raise _Reject); deterministic in its arguments."""
+    """One layout attempt (may raise AttemptRejected); deterministic in its arguments."""
     if room_type not in _ROOM_SIZE:
         raise ValueError(f"room_type: expected one of {sorted(_ROOM_SIZE)}, got {room_type!r}")
     rng = np.random.default_rng([layout_seed, attempt, 0 if room_type == "kitchen" else 1])
@@ -495,251 +496,3 @@ def generate_layout(room_type: str, layout_seed: int, attempt: int = 0) -> Layou
     return Layout(layout_id=layout_id_for(room_type, layout_seed), room_type=room_type,
                   layout_seed=layout_seed, footprint=room.footprint,
                   materials=sample_materials(rng, room_type), fixtures=room.fixtures)
-
-
-# --- stage 2: small objects --------------------------------------------------------------------
-
-# class -> (probability present, max count); a present class gets 1..max instances.
-SPAWN = {
-    "kitchen": {
-        "Apple": (0.85, 3), "Bread": (0.65, 2), "Lettuce": (0.65, 2), "Potato": (0.75, 3),
-        "Tomato": (0.75, 3), "Egg": (0.65, 3), "Mug": (0.85, 3), "Cup": (0.75, 2),
-        "Bowl": (0.75, 2), "Plate": (0.75, 3), "Pan": (0.65, 2), "Pot": (0.65, 2),
-        "Kettle": (0.45, 1), "Knife": (0.9, 2), "ButterKnife": (0.65, 2), "Fork": (0.65, 3),
-        "Spoon": (0.65, 3), "Spatula": (0.55, 2), "Ladle": (0.45, 1), "DishSponge": (0.65, 2),
-        "SoapBottle": (0.65, 2), "PepperShaker": (0.55, 2), "SaltShaker": (0.55, 2),
-        "WineBottle": (0.45, 2), "Vase": (0.25, 1), "SprayBottle": (0.35, 1), "Cloth": (0.35, 1),
-        "Candle": (0.2, 1),
-    },
-    "bathroom": {
-        "SoapBar": (0.85, 3), "SoapBottle": (0.75, 2), "SprayBottle": (0.55, 2),
-        "Cloth": (0.65, 3), "Candle": (0.55, 3), "ToiletPaper": (0.75, 3), "Plunger": (0.6, 1),
-        "ScrubBrush": (0.6, 1), "HandTowel": (0.35, 1), "Towel": (0.25, 1),
-        "TissueBox": (0.55, 2), "DishSponge": (0.35, 2), "Vase": (0.35, 2),
-    },
-}
-_HANGING = {"TowelHolder": "Towel", "HandTowelHolder": "HandTowel",
-            "ToiletPaperHanger": "ToiletPaper"}
-
-
-@dataclass
-class _Region:
-    holder: FixtureSpec | ObjectSpec
-    region: dict
-    placed: list[Rect] = field(default_factory=list)
-
-
-def _region_pose(holder, region: dict, dx: float, dy: float, yaw: float) -> Pose:
-    """World pose of a point in a receptacle region (base or moving-link frame)."""
-    cx, cy, cz = region["center"]
-    if region.get("link") == "moving":
-        ox, oy, oz = holder.joint["origin"]
-        cx, cy, cz = cx + ox, cy + oy, cz + oz  # joint at 0 (closed): frames only translate
-    x, y, z = local_to_world(holder.pose, (cx + dx, cy + dy, cz))
-    return Pose(round(x, 4), round(y, 4), round(z + 0.002, 4), round((holder.pose.yaw + yaw) % 360, 2))
-
-
-def _local_rect(holder, region: dict, thing) -> Rect:
-    """A thing's footprint in a region's frame (both axis-aligned, yaws differ by k*90)."""
-    cx, cy, _ = region["center"]
-    dx, dy = rotate(thing.pose.x - holder.pose.x, thing.pose.y - holder.pose.y, -holder.pose.yaw)
-    rel = (thing.pose.yaw - holder.pose.yaw) % 180
-    w, d = (thing.size[0], thing.size[1]) if abs(rel) < 45 or abs(rel - 180) < 45 else \
-        (thing.size[1], thing.size[0])
-    x, y = dx - cx, dy - cy
-    return x - w / 2, y - d / 2, x + w / 2, y + d / 2
-
-
-def _regions(things, fixtures=()) -> list[_Region]:
-    """Placement regions of ``things``; fixtures standing on a holder are kept clear."""
-    out = []
-    for t in things:
-        children = [f for f in fixtures if f.parent == t.id]
-        for r in meshes.receptacle_regions(t.cls, t.size, t.style):
-            reg = _Region(t, r)
-            if r.get("link") != "moving":
-                reg.placed.extend(_local_rect(t, r, f) for f in children)
-            out.append(reg)
-    return out
-
-
-def _try_place(rng, reg: _Region, size, reachable, tries: int = 12):
-    r = reg.region
-    if size[2] > r["max_height"] - 0.01:
-        return None
-    hx, hy = r["half_extents"]
-    for _ in range(tries):
-        yaw = float(rng.choice([0.0, 90.0, 180.0, 270.0]))
-        w, d = (size[0], size[1]) if yaw in (0.0, 180.0) else (size[1], size[0])
-        if w / 2 > hx or d / 2 > hy:
-            continue
-        dx = rng.uniform(-(hx - w / 2), hx - w / 2)
-        dy = rng.uniform(-(hy - d / 2), hy - d / 2)
-        rect = (dx - w / 2, dy - d / 2, dx + w / 2, dy + d / 2)
-        if any(rects_overlap(rect, p, tol=-0.01) for p in reg.placed):
-            continue
-        pose = _region_pose(reg.holder, r, dx, dy, yaw)
-        if not reachable(pose, size, reg.holder):
-            continue
-        reg.placed.append(rect)
-        return pose
-    return None
-
-
-def place_objects(layout: Layout, placement_seed: int, attempt: int = 0,
-                  reachable=None) -> list[ObjectSpec]:
-    """Stage 2: sample the small objects of a layout (deterministic in its arguments).
-
-    ``reachable(pose, size, holder) -> bool`` vetoes spots the agent could not
-    interact with (see :func:`ecl_sim.validate.reach_test`); default: all allowed.
-    """
-    rng = np.random.default_rng([layout.layout_seed, placement_seed, attempt, 7])
-    reachable = reachable or (lambda pose, size, holder: True)
-    counts: Counter = Counter()
-    objects: list[ObjectSpec] = []
-
-    def new(cls: str, pose: Pose, size, style, holder_id: str) -> ObjectSpec:
-        states = {}
-        if CATALOG[cls].dirtyable:
-            states["dirty"] = bool(rng.random() < 0.3)
-        obj = ObjectSpec(id=f"{cls}_{counts[cls]}", cls=cls, pose=pose, size=size, style=style,
-                         receptacle=holder_id, states=states)
-        counts[cls] += 1
-        objects.append(obj)
-        return obj
-
-    for fx in layout.fixtures:  # hanging items first: each holder holds its item sometimes
-        item = _HANGING.get(fx.cls)
-        if item and rng.random() < 0.8:
-            region = meshes.receptacle_regions(fx.cls, fx.size, fx.style)[0]
-            size = meshes.sample_size(item, rng)
-            style = meshes.sample_style(item, rng)
-            pose = _region_pose(fx, region, 0.0, 0.0, 0.0)
-            if reachable(pose, size, fx):
-                new(item, pose, size, style, fx.id)
-
-    regions = [r for r in _regions(layout.fixtures, layout.fixtures) if not r.region.get("hang")]
-    spawn = SPAWN[layout.room_type]
-    for cls in spawn:
-        p, max_n = spawn[cls]
-        if rng.random() >= p:
-            continue
-        for _ in range(int(rng.integers(1, max_n + 1))):
-            size = meshes.sample_size(cls, rng)
-            style = meshes.sample_style(cls, rng)
-            options = [r for r in regions if cls in CATALOG[r.holder.cls].accepts]
-            if not options:
-                continue
-            weights = np.array([_region_weight(r) for r in options])
-            for i in rng.choice(len(options), size=min(6, len(options)), replace=False,
-                                p=weights / weights.sum()):
-                pose = _try_place(rng, options[i], size, reachable)
-                if pose is not None:
-                    obj = new(cls, pose, size, style, options[i].holder.id)
-                    if CATALOG[cls].receptacle:
-                        regions.extend(_regions([obj]))
-                    break
-    return objects
-
-
-def _region_weight(reg: _Region) -> float:
-    """Open surfaces are preferred; enclosed ones still get a share."""
-    hx, hy = reg.region["half_extents"]
-    area = max(hx * hy * 4, 0.01)
-    base = 0.6 if reg.region.get("inside") else 1.0
-    if CATALOG[reg.holder.cls].pickupable:
-        base *= 0.5
-    return base * math.sqrt(area)
-
-
-# --- stage 3: agent start and validation -------------------------------------------------------
-
-def _agent_start(rng, cells) -> AgentStart:
-    x, y = cells[int(rng.integers(len(cells)))]
-    return AgentStart(x=float(x), y=float(y), yaw=float(rng.choice([0.0, 90.0, 180.0, 270.0])),
-                      horizon=30.0)
-
-
-def assemble(layout: Layout, objects: list[ObjectSpec], placement_seed: int,
-             agent: AgentStart) -> SceneSpec:
-    return SceneSpec(
-        scene_id=f"{layout.layout_id}_p{placement_seed}", layout_id=layout.layout_id,
-        room_type=layout.room_type, layout_seed=layout.layout_seed,
-        placement_seed=placement_seed, footprint=layout.footprint, wall_height=WALL_HEIGHT,
-        materials=layout.materials, fixtures=layout.fixtures, objects=objects,
-        agent_start=agent)
-
-
-def sample_layout(room_type: str, layout_seed: int, reasons: Counter | None = None) -> Layout:
-    """The first valid layout attempt for a seed (fixtures reachable, floor connected)."""
-    from ecl_sim import validate  # validate builds worlds; keep the import local
-
-    reasons = reasons if reasons is not None else Counter()
-    for attempt in range(MAX_ATTEMPTS):
-        try:
-            layout = generate_layout(room_type, layout_seed, attempt)
-            validate.check_layout(layout)
-            return layout
-        except (_Reject, validate.ValidationError) as e:
-            reasons[f"layout: {_reason_key(e)}"] += 1
-    raise GenerationError(f"no valid {room_type} layout for seed {layout_seed}", reasons)
-
-
-def sample_scene(room_type: str, layout_seed: int, placement_seed: int,
-                 reasons: Counter | None = None, layout: Layout | None = None) -> SceneSpec:
-    """A validated scene: the seed's layout plus a validated object placement.
-
-    Objects that fail a physical check (moved while settling, interpenetrating,
-    not visible) are dropped and counted in ``reasons`` as ``object: <reason>``;
-    the remaining scene must then pass every check, else the next attempt runs.
-    """
-    from ecl_sim import validate
-
-    reasons = reasons if reasons is not None else Counter()
-    layout = layout or sample_layout(room_type, layout_seed, reasons)
-    cells = validate.reachable_cells_of_layout(layout)
-    reach = validate.reach_test(layout, cells)
-    for attempt in range(MAX_ATTEMPTS):
-        objects = place_objects(layout, placement_seed, attempt, reachable=reach)
-        rng = np.random.default_rng([layout_seed, placement_seed, attempt, 11])
-        spec = assemble(layout, objects, placement_seed, _agent_start(rng, cells))
-        try:
-            for _ in range(3):
-                bad = validate.failing_objects(spec)
-                if not bad:
-                    break
-                for why in bad.values():
-                    reasons[f"object: {why}"] += 1
-                spec = assemble(layout, drop_objects(objects, set(bad)), placement_seed,
-                                spec.agent_start)
-                objects = spec.objects
-            validate.check_scene(spec)
-            return spec
-        except validate.ValidationError as e:
-            reasons[f"placement: {_reason_key(e)}"] += 1
-    raise GenerationError(f"no valid placement for {layout.layout_id} p{placement_seed}", reasons)
-
-
-def drop_objects(objects: list[ObjectSpec], bad: set[str]) -> list[ObjectSpec]:
-    """Remove ``bad`` objects (and what they hold), then renumber ids per class."""
-    gone = set(bad)
-    changed = True
-    while changed:
-        changed = False
-        for o in objects:
-            if o.id not in gone and o.receptacle in gone:
-                gone.add(o.id)
-                changed = True
-    kept = [o for o in objects if o.id not in gone]
-    counts: Counter = Counter()
-    rename = {}
-    for o in kept:
-        rename[o.id] = f"{o.cls}_{counts[o.cls]}"
-        counts[o.cls] += 1
-    return [ObjectSpec(id=rename[o.id], cls=o.cls, pose=o.pose, size=o.size, style=o.style,
-                       receptacle=rename.get(o.receptacle, o.receptacle), states=o.states)
-            for o in kept]
-
-
-def _reason_key(e: Exception) -> str:
-    return getattr(e, "reason", None) or str(e).split(":")[0]

@@ -83,7 +83,7 @@ def load_scene(scene_id: str, root: Path = SCENES_DIR) -> SceneSpec:
 
 
 def generate_ref(ref: SceneRef, reasons: Counter | None = None) -> SceneSpec:
-    from ecl_sim.layout import sample_scene
+    from ecl_sim.scene_sampler import sample_scene
     return sample_scene(ref.room_type, ref.layout_seed, ref.placement_seed, reasons)
 
 

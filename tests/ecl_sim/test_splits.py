@@ -74,7 +74,7 @@ def test_every_committed_scene_builds_and_settles(split):
 
 _RENDER_SNIPPET = """
 import hashlib, sys
-from ecl_sim.layout import sample_scene
+from ecl_sim.scene_sampler import sample_scene
 from ecl_sim.builder import Builder
 from ecl_sim.camera import CameraPose, Renderer
 spec = sample_scene("kitchen", 7, 3)
