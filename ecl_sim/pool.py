@@ -116,116 +116,145 @@ def run_local(jobs: list, worker, workers: int, on_result, on_death=None) -> Non
     ``on_result(job, result)`` in this process as results arrive. A process that dies
     mid-job yields a ``crashed`` result and a fresh process; ``on_death(job, pid)`` lets
     the caller clean up after it."""
-    import multiprocessing as mp
-    from multiprocessing.connection import wait
-
     if workers == 0:
-        t = time.perf_counter()
-        worker.setup()
-        setup_s = time.perf_counter() - t
-        try:
-            for job in jobs:
-                result = timed_run(worker, job, setup_s)
-                setup_s = 0.0
-                if result["status"] == "crashed":
-                    worker.close()
-                    worker.setup()
-                on_result(job, result)
-        finally:
-            worker.close()
+        _run_inline(jobs, worker, on_result)
         return
+    pool = _LocalPool(worker, jobs, on_result, on_death)
+    try:
+        pool.run(workers)
+    finally:
+        pool.shutdown()
 
-    ctx = mp.get_context("spawn")
-    queue = deque(jobs)
-    idle: list = []
-    busy: dict = {}  # conn -> (proc, job)
-    procs: dict = {}  # conn -> proc
-    spawned: dict = {}  # conn -> spawn time, until its first result
 
-    def spawn():
-        parent, child = ctx.Pipe()
-        spawned[parent] = time.perf_counter()
-        proc = ctx.Process(target=_worker_main, args=(child, worker, os.getpid()),
-                           daemon=True, name="ecl-worker")
+def _run_inline(jobs: list, worker, on_result) -> None:
+    """Every job in this process (no crash isolation), the worker re-opened after a crash."""
+    t = time.perf_counter()
+    worker.setup()
+    setup_s = time.perf_counter() - t
+    try:
+        for job in jobs:
+            result = timed_run(worker, job, setup_s)
+            setup_s = 0.0
+            if result["status"] == "crashed":
+                worker.close()
+                worker.setup()
+            on_result(job, result)
+    finally:
+        worker.close()
+
+
+class _LocalPool:
+    """Spawned worker processes, each fed one job at a time over a pipe."""
+
+    def __init__(self, worker, jobs: list, on_result, on_death):
+        import multiprocessing as mp
+        self.ctx = mp.get_context("spawn")
+        self.worker, self.on_result, self.on_death = worker, on_result, on_death
+        self.queue = deque(jobs)
+        self.idle: list = []
+        self.busy: dict = {}  # conn -> job
+        self.procs: dict = {}  # conn -> proc
+        self.spawned: dict = {}  # conn -> spawn time, until its first result
+
+    def spawn(self):
+        parent, child = self.ctx.Pipe()
+        self.spawned[parent] = time.perf_counter()
+        proc = self.ctx.Process(target=_worker_main, args=(child, self.worker, os.getpid()),
+                                daemon=True, name="ecl-worker")
         proc.start()
         child.close()
-        procs[parent] = proc
+        self.procs[parent] = proc
         return parent
 
-    def retire(conn):
-        proc = procs.pop(conn)
+    def retire(self, conn):
+        proc = self.procs.pop(conn)
         conn.close()
         proc.join(timeout=5)
         return proc
 
-    try:
-        for _ in range(min(workers, len(queue))):
-            idle.append(spawn())
-        while queue or busy:
-            while idle and queue:
-                conn = idle.pop()
-                job = queue.popleft()
-                try:
-                    conn.send(job)
-                except (BrokenPipeError, OSError):
-                    queue.appendleft(job)
-                    retire(conn)
-                    idle.append(spawn())
-                    continue
-                busy[conn] = job
-            if not busy:
+    def run(self, workers: int) -> None:
+        from multiprocessing.connection import wait
+
+        for _ in range(min(workers, len(self.queue))):
+            self.idle.append(self.spawn())
+        while self.queue or self.busy:
+            self._dispatch()
+            if not self.busy:
                 break
-            ready = wait(list(busy) + [procs[c].sentinel for c in busy])
-            for conn in list(busy):
-                proc = procs[conn]
-                if conn in ready:
-                    try:
-                        result = conn.recv()
-                    except (EOFError, OSError):
-                        result = None
-                elif proc.sentinel in ready and not conn.poll():
-                    result = None
-                else:
-                    continue
-                job = busy.pop(conn)
-                if result is not None and conn in spawned:
-                    _note_startup(result, time.perf_counter() - spawned.pop(conn))
-                if result is None:  # the worker died mid-episode
-                    pid = proc.pid
-                    proc = retire(conn)
-                    if on_death is not None:
-                        on_death(job, pid)
-                    on_result(job, {"status": "crashed", "rejections": [],
-                                    "error": f"worker process died ({_signal_name(proc.exitcode)})"})
-                    if queue:
-                        idle.append(spawn())
-                    continue
-                if result.get("status") == "crashed" and result.get("setup"):
-                    on_result(job, result)
-                    raise RuntimeError("a worker process could not start:\n"
-                                       + result.get("traceback", result.get("error", "")))
-                on_result(job, result)
-                if queue:
-                    idle.append(conn)
-                else:
-                    try:
-                        conn.send(None)
-                    except (BrokenPipeError, OSError):
-                        pass
-                    retire(conn)
-    finally:
-        for conn in list(procs):
+            ready = wait(list(self.busy) + [self.procs[c].sentinel for c in self.busy])
+            for conn in list(self.busy):
+                self._collect(conn, ready)
+
+    def _dispatch(self) -> None:
+        """A job to every idle process (a process whose pipe broke is replaced)."""
+        while self.idle and self.queue:
+            conn = self.idle.pop()
+            job = self.queue.popleft()
+            try:
+                conn.send(job)
+            except (BrokenPipeError, OSError):
+                self.queue.appendleft(job)
+                self.retire(conn)
+                self.idle.append(self.spawn())
+                continue
+            self.busy[conn] = job
+
+    def _collect(self, conn, ready) -> None:
+        """The result of a busy process if it is ready, or a crash if it died."""
+        proc = self.procs[conn]
+        if conn in ready:
+            try:
+                result = conn.recv()
+            except (EOFError, OSError):
+                result = None
+        elif proc.sentinel in ready and not conn.poll():
+            result = None
+        else:
+            return
+        job = self.busy.pop(conn)
+        if result is not None and conn in self.spawned:
+            _note_startup(result, time.perf_counter() - self.spawned.pop(conn))
+        if result is None:  # the worker died mid-episode
+            self._died(conn, job)
+            return
+        if result.get("status") == "crashed" and result.get("setup"):
+            self.on_result(job, result)
+            raise RuntimeError("a worker process could not start:\n"
+                               + result.get("traceback", result.get("error", "")))
+        self.on_result(job, result)
+        if self.queue:
+            self.idle.append(conn)
+        else:
             try:
                 conn.send(None)
             except (BrokenPipeError, OSError):
                 pass
-        for conn in list(procs):
-            proc = procs[conn]
+            self.retire(conn)
+
+    def _died(self, conn, job) -> None:
+        pid = self.procs[conn].pid
+        proc = self.retire(conn)
+        if self.on_death is not None:
+            self.on_death(job, pid)
+        self.on_result(job, {"status": "crashed", "rejections": [],
+                             "error": f"worker process died ({_signal_name(proc.exitcode)})"})
+        if self.queue:
+            self.idle.append(self.spawn())
+
+    def shutdown(self) -> None:
+        """Ask every process to stop; kill what does not."""
+        for conn in list(self.procs):
+            try:
+                conn.send(None)
+            except (BrokenPipeError, OSError):
+                pass
+        for conn in list(self.procs):
+            proc = self.procs[conn]
             proc.join(timeout=5)
             if proc.is_alive():
                 proc.kill()
                 proc.join(timeout=5)
-            retire(conn)
+            self.retire(conn)
 
 
 class _RayWorker:
