@@ -76,33 +76,46 @@ def replay(traj_dir: str | Path, scenes_root: str | Path | None = None,
     out = {"task_id": data["task_id"], "dir": str(traj_dir)}
     if data.get("synthetic"):
         return {**out, **_mismatch(None, "format", "a synthetic trajectory cannot be replayed", 0)}
-    fmt = data.get("rgb_format", "png")
     h, w = data["image_size"]["height"], data["image_size"]["width"]
     spec = load_scene(data["scene"]["scene_id"], Path(scenes_root) if scenes_root else SCENES_DIR)
     want = data["scene"].get("spec_sha256")
     if want and ds.sha256_bytes(spec.to_json().encode()) != want:
         return {**out, **_mismatch(None, "scene", f"scene {spec.scene_id} differs from the one "
                                    "recorded (spec sha256)", 0)}
-    poses = data["poses"]
     env = HouseholdEnv(width=w, height=h, egl=egl or data.get("renderer") == "egl")
     try:
         obs, info = env.reset(seed=int(data["seed"]), options={"spec": spec,
                                                                "task": data["task"]})
-        checked = 0
+        return {**out, **_Replay(traj_dir, data).run(env, obs, info)}
+    finally:
+        env.close()
 
-        def check(i, obs, info):
-            bad = _compare_frame(traj_dir, i, fmt, obs)
-            if bad:
-                return bad
-            a = info["privileged"]["agent"]
-            pose = [float(a["x"]), float(a["y"]), float(a["yaw"]), float(a["horizon"])]
-            if pose != poses["pose"][i]:
-                return "pose", f"stored {poses['pose'][i]} vs replayed {pose}"
-            return None
 
-        bad = check(0, obs, info)
+class _Replay:
+    """One trajectory's actions re-executed, every frame compared as it comes."""
+
+    def __init__(self, traj_dir: Path, data: dict):
+        self.traj_dir, self.data = traj_dir, data
+        self.fmt = data.get("rgb_format", "png")
+        self.shape = (data["image_size"]["height"], data["image_size"]["width"])
+        self.poses = data["poses"]
+
+    def check(self, i: int, obs, info):
+        """``(field, detail)`` of frame ``i``'s first difference, or None."""
+        bad = _compare_frame(self.traj_dir, i, self.fmt, obs)
         if bad:
-            return {**out, **_mismatch(0, *bad, checked)}
+            return bad
+        a = info["privileged"]["agent"]
+        pose = [float(a["x"]), float(a["y"]), float(a["yaw"]), float(a["horizon"])]
+        if pose != self.poses["pose"][i]:
+            return "pose", f"stored {self.poses['pose'][i]} vs replayed {pose}"
+        return None
+
+    def run(self, env, obs, info) -> dict:
+        data = self.data
+        bad = self.check(0, obs, info)
+        if bad:
+            return _mismatch(0, *bad, 0)
         checked = 1
         lows = data["plan"]["low_actions"]
         for t, low in enumerate(lows + [None]):
@@ -110,34 +123,35 @@ def replay(traj_dir: str | Path, scenes_root: str | Path | None = None,
             action = {"action": name}
             rle = low["discrete_action"]["args"].get("mask") if low is not None else None
             if rle is not None:
-                action["mask"] = ds.decode_mask(rle, (h, w))
+                action["mask"] = ds.decode_mask(rle, self.shape)
             obs, _, terminated, truncated, info = env.step(action)
-            want = poses["success"][t] if low is not None else data["stop"]["success"]
+            want = self.poses["success"][t] if low is not None else data["stop"]["success"]
             if bool(info["success"]) != bool(want):
-                return {**out, **_mismatch(min(t + 1, len(lows)), "success",
-                                           f"action {t} ({name}) success stored "
-                                           f"{want} vs replayed {info['success']} "
-                                           f"({info['error']})", checked)}
+                return _mismatch(min(t + 1, len(lows)), "success",
+                                 f"action {t} ({name}) success stored {want} vs replayed "
+                                 f"{info['success']} ({info['error']})", checked)
             frame = t + 1 if low is not None else len(lows)  # Stop: the view stays
-            bad = check(frame, obs, info)
+            bad = self.check(frame, obs, info)
             if bad:
-                return {**out, **_mismatch(frame, *bad, checked)}
+                return _mismatch(frame, *bad, checked)
             checked += int(low is not None)
+        return self.end(info, checked)
+
+    def end(self, info, checked: int) -> dict:
+        """The final state and the goal conditions against the stored ones."""
+        data = self.data
         state = info["privileged"]["state"]
         if "final_state_sha256" in data and ds.state_hash(state) != data["final_state_sha256"]:
             rec = data.get("final_state", {}).get("objects", {})
             diff = sorted(k for k in set(rec) | set(state["objects"])
                           if rec.get(k) != state["objects"].get(k))
-            return {**out, **_mismatch(checked - 1, "final_state",
-                                       f"state snapshot differs (objects {diff[:5]})", checked)}
+            return _mismatch(checked - 1, "final_state",
+                             f"state snapshot differs (objects {diff[:5]})", checked)
         met_total = list(info["privileged"]["goal_conditions"])
         if met_total != list(data["goal_conditions"]):
-            return {**out, **_mismatch(checked - 1, "goal_conditions",
-                                       f"stored {data['goal_conditions']} vs replayed "
-                                       f"{met_total}", checked)}
-        return {**out, "matched": True, "first_mismatch": None, "frames_checked": checked}
-    finally:
-        env.close()
+            return _mismatch(checked - 1, "goal_conditions",
+                             f"stored {data['goal_conditions']} vs replayed {met_total}", checked)
+        return {"matched": True, "first_mismatch": None, "frames_checked": checked}
 
 
 def replay_many(dirs, scenes_root: str | Path | None = None, verify: bool = True) -> dict:
