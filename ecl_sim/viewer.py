@@ -129,10 +129,24 @@ def record_trajectory(traj_dir, out, *, verify: bool = False, jpeg_quality: int 
     h, w = int(size["height"]), int(size["width"])
     anns = data["turk_annotations"]["anns"]
     instruction = anns[0]["task_desc"] if anns else ""
-    high_descs = anns[0].get("high_descs", []) if anns else []
-    high_pddl = data["plan"].get("high_pddl", [])
-    lows = data["plan"]["low_actions"]
-    poses = data["poses"]
+    steps = _DemoSteps(data, scenes_root, anns[0].get("high_descs", []) if anns else [])
+    rgb_format = data.get("rgb_format", "png")
+    with EpisodeRecorder(out, instruction, w, h, jpeg_quality=jpeg_quality,
+                         depth_format="u16",  # the files hold millimetres: lossless
+                         name=data.get("task_id")) as rec:
+        for i in range(int(data["frames"])):
+            frame = ds.load_frame(traj_dir, i, rgb_format)
+            info, action, subgoal = steps.info(i)
+            rec.log_step(i, frame, info, action=action, subgoal=subgoal,
+                         agent_layers=steps.layers(i, (h, w)))
+    return Path(out)
+
+
+def _instances_of(data: dict, scenes_root) -> tuple[list, object, object, bool]:
+    """``(instance table, navigable grid, spec, slices from the spec)`` of a demonstration:
+    the stored table when it has one (exact, slices too), else the scene's spec order
+    (then slices are appended as they are made); a spec whose sha256 differs from the
+    recorded one is not used."""
     scene_id = data["scene"].get("scene_id") if isinstance(data["scene"], dict) else data["scene"]
     table, grid, spec = _instance_table(scene_id, scenes_root)
     sha = data["scene"].get("spec_sha256") if isinstance(data["scene"], dict) else None
@@ -141,61 +155,75 @@ def record_trajectory(traj_dir, out, *, verify: bool = False, jpeg_quality: int 
         if sha256_bytes(spec.to_json().encode()) != sha:  # scenes/ changed since: unusable
             table, grid, spec = [], None, None
     stored = data.get("instance_table")  # written by ecl_sim.generate: exact, slices too
-    if stored:
-        top = max(int(k) for k in stored)
-        table = [None] * (top + 1)
-        for k, v in stored.items():
-            table[int(k)] = tuple(v)
-        spec_slices = False
-    else:
-        spec_slices = spec is not None
-    n_slices = 0
-    goal = data.get("goal_conditions")
-    failures = 0
-    rgb_format = data.get("rgb_format", "png")
-    with EpisodeRecorder(out, instruction, w, h, jpeg_quality=jpeg_quality,
-                         depth_format="u16",  # the files hold millimetres: lossless
-                         name=data.get("task_id")) as rec:
-        for i in range(int(data["frames"])):
-            frame = ds.load_frame(traj_dir, i, rgb_format)
-            x, y, yaw, hor = (float(v) for v in poses["pose"][i])
-            info = {"steps": i, "failures": failures,
-                    "privileged": {"agent": {"x": x, "y": y, "yaw": yaw, "horizon": hor}}}
-            if goal and i == int(data["frames"]) - 1:  # only the final count is stored
-                info["privileged"]["goal_conditions"] = list(goal)
-            action = subgoal = None
-            if i > 0:
-                low = lows[i - 1]
-                action = low["api_action"]["action"]
-                ok = bool(poses.get("success", [True] * len(lows))[i - 1])
-                failures += 0 if ok else 1
-                info["failures"] = failures
-                info["success"] = ok
-                info["error"] = (poses.get("error") or [None] * len(lows))[i - 1]
-                target = acted_on(low["api_action"])
-                info["privileged"]["target"] = target
-                if ok and action == "SliceObject" and spec_slices and target:
-                    pieces = _slices_of(spec, target, n_slices)
-                    table.extend(pieces)
-                    n_slices += len(pieces)
-            if lows:  # the subgoal of the action just taken (of the first one at step 0)
-                hi = int(lows[max(i - 1, 0)]["high_idx"])
-                subgoal = _subgoal_text(hi, high_pddl, high_descs)
-            if table:
-                info["privileged"]["instances"] = {k: v for k, v in enumerate(table) if v}
-            else:
-                info["privileged"]["instances"] = {}
-            if grid is not None:
-                info["privileged"]["navigable"] = grid
-            layers = {}
-            if i < len(lows):  # the interaction mask the next action used, on this frame
-                rle = (lows[i].get("discrete_action", {}).get("args") or {}).get("mask")
-                cls = {sid: c for sid, c in filter(None, table)}.get(
-                    acted_on(lows[i]["api_action"]))
-                if rle and cls:
-                    layers["concept_mask"] = {cls: ds.decode_mask(rle, (h, w))}
-            rec.log_step(i, frame, info, action=action, subgoal=subgoal, agent_layers=layers)
-    return Path(out)
+    if not stored:
+        return table, grid, spec, spec is not None
+    table = [None] * (max(int(k) for k in stored) + 1)
+    for k, v in stored.items():
+        table[int(k)] = tuple(v)
+    return table, grid, spec, False
+
+
+class _DemoSteps:
+    """A demonstration's steps as the recorder takes them: the privileged info, action
+    and subgoal of each frame, and the interaction mask chosen on it."""
+
+    def __init__(self, data: dict, scenes_root, high_descs: list):
+        self.data, self.high_descs = data, high_descs
+        self.high_pddl = data["plan"].get("high_pddl", [])
+        self.lows = data["plan"]["low_actions"]
+        self.poses = data["poses"]
+        self.table, self.grid, self.spec, self.spec_slices = _instances_of(data, scenes_root)
+        self.n_slices = 0
+        self.failures = 0
+
+    def info(self, i: int) -> tuple[dict, str | None, str | None]:
+        data, lows, poses = self.data, self.lows, self.poses
+        x, y, yaw, hor = (float(v) for v in poses["pose"][i])
+        info = {"steps": i, "failures": self.failures,
+                "privileged": {"agent": {"x": x, "y": y, "yaw": yaw, "horizon": hor}}}
+        goal = data.get("goal_conditions")
+        if goal and i == int(data["frames"]) - 1:  # only the final count is stored
+            info["privileged"]["goal_conditions"] = list(goal)
+        action = subgoal = None
+        if i > 0:
+            action = self._acted(i - 1, info)
+        if lows:  # the subgoal of the action just taken (of the first one at step 0)
+            hi = int(lows[max(i - 1, 0)]["high_idx"])
+            subgoal = _subgoal_text(hi, self.high_pddl, self.high_descs)
+        info["privileged"]["instances"] = ({k: v for k, v in enumerate(self.table) if v}
+                                           if self.table else {})
+        if self.grid is not None:
+            info["privileged"]["navigable"] = self.grid
+        return info, action, subgoal
+
+    def _acted(self, t: int, info: dict) -> str:
+        """Low action ``t``'s outcome into ``info``; a slice extends the table."""
+        low = self.lows[t]
+        action = low["api_action"]["action"]
+        ok = bool(self.poses.get("success", [True] * len(self.lows))[t])
+        self.failures += 0 if ok else 1
+        info["failures"] = self.failures
+        info["success"] = ok
+        info["error"] = (self.poses.get("error") or [None] * len(self.lows))[t]
+        target = acted_on(low["api_action"])
+        info["privileged"]["target"] = target
+        if ok and action == "SliceObject" and self.spec_slices and target:
+            pieces = _slices_of(self.spec, target, self.n_slices)
+            self.table.extend(pieces)
+            self.n_slices += len(pieces)
+        return action
+
+    def layers(self, i: int, shape) -> dict:
+        """The interaction mask the next action used, on frame ``i``."""
+        from ecl_sim import dataset as ds
+        if i >= len(self.lows):
+            return {}
+        low = self.lows[i]
+        rle = (low.get("discrete_action", {}).get("args") or {}).get("mask")
+        cls = {sid: c for sid, c in filter(None, self.table)}.get(acted_on(low["api_action"]))
+        if not (rle and cls):
+            return {}
+        return {"concept_mask": {cls: ds.decode_mask(rle, shape)}}
 
 
 def acted_on(api_action: dict) -> str | None:
