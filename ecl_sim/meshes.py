@@ -2042,6 +2042,10 @@ _ART_BUILDERS: dict[str, Callable[[list[float], _Style], _Art]] = {
 # ====================================================================== receptacle regions
 
 def _regions_simple(cls: str, size, s: _Style) -> list[dict]:
+    return _fixture_regions(cls, size, s) or _movable_regions(cls, size, s)
+
+
+def _fixture_regions(cls: str, size, s: _Style) -> list[dict]:
     w, d, h = size
     if cls in ("CounterTop",):
         return [_region((0, 0, h), (_margin(w / 2), _margin(d / 2)))]
@@ -2083,7 +2087,11 @@ def _regions_simple(cls: str, size, s: _Style) -> list[dict]:
     if cls == "ToiletPaperHanger":
         L = _tp_dims(size)
         return [_region((0, L["y_rod"], L["arm"]), (0.003, 0.003), h, hang=True)]
-    # movable receptacles
+    return []
+
+
+def _movable_regions(cls: str, size, s: _Style) -> list[dict]:
+    w, d, h = size
     if cls == "Mug":
         L = _mug_dims(size)
         qx, qy = 0.7 * (L["rx"] - L["t"]), 0.7 * (L["ry"] - L["t"])
