@@ -28,6 +28,7 @@ from ecl_baselines.bc.masks import cell_mask
 from ecl_baselines.bc.model import START
 from ecl_sim.actions import ACTION_INDEX, ACTIONS, INTERACTION
 
+SUPPORT_SHARE = 0.2  # the mask keeps pixels whose cell has this share of the best's probability
 MOVE_AHEAD, TURN_LEFT, TURN_RIGHT = (ACTION_INDEX[a] for a in
                                      ("MoveAhead", "RotateLeft", "RotateRight"))
 
@@ -36,9 +37,10 @@ class BCAgent:
     access = "sensors"
 
     def __init__(self, model, cfg, tokens: InstructionTokens, name: str = "bc-et",
-                 turn_when_blocked: bool = True):
+                 turn_when_blocked: bool = True, support_share: float = SUPPORT_SHARE):
         self.model, self.cfg, self.tokens, self.name = model.eval(), cfg, tokens, name
         self.turn_when_blocked = turn_when_blocked
+        self.support_share = support_share
         self._lang = None
         self._vecs: list[torch.Tensor] = []
         self._prev: list[int] = []
@@ -73,8 +75,13 @@ class BCAgent:
             return {"action": name}
         ptr = self.model.pointer_logits(hidden.unsqueeze(0),
                                         self.model.frames.pointer_features(skips))
-        cell = int(ptr[0].argmax())
-        return {"action": name, "mask": cell_mask(rgb, cell, self.cfg.grid)}
+        prob = ptr[0].softmax(-1)
+        cell = int(prob.argmax())
+        support = None
+        if self.support_share > 0:
+            support = (prob >= self.support_share * prob[cell]).view(
+                self.cfg.grid, self.cfg.grid).numpy()
+        return {"action": name, "mask": cell_mask(rgb, cell, self.cfg.grid, support)}
 
 
 def load_agent(model_dir: str | Path, name: str = "bc-et") -> BCAgent:

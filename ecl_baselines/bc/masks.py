@@ -80,13 +80,21 @@ def region_mask(rgb: np.ndarray, seed: tuple[int, int],
     return mask
 
 
-def cell_mask(rgb: np.ndarray, cell: int, grid: int) -> np.ndarray:
+def cell_mask(rgb: np.ndarray, cell: int, grid: int,
+              support: np.ndarray | None = None) -> np.ndarray:
     """bool [H, W]: the pixel mask for flat cell index ``cell`` of a ``grid`` x ``grid``
     pointer over the frame ``rgb``: the colour region at the cell's typical pixel
-    (:func:`typical_pixel`), plus the cell itself when that region is smaller than
-    MIN_PIXELS."""
+    (:func:`typical_pixel`), cut to the ``support`` cells (bool [grid, grid], those the
+    pointer rates) when that leaves MIN_PIXELS, plus the cell itself when the region is
+    smaller than MIN_PIXELS."""
     rgb = np.asarray(rgb)
     mask = region_mask(rgb, typical_pixel(rgb, cell, grid))
+    if support is not None:  # keep the part of the region the pointer also rates
+        h, w = rgb.shape[:2]
+        kept = mask & cv2.resize(np.asarray(support, np.uint8), (w, h),
+                                 interpolation=cv2.INTER_NEAREST).astype(bool)
+        if kept.sum() >= MIN_PIXELS:
+            mask = kept
     if mask.sum() < MIN_PIXELS:
         r0, r1, c0, c1 = cell_bounds(cell, grid, *rgb.shape[:2])
         mask[r0:r1, c0:c1] = True

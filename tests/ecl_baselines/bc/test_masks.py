@@ -61,3 +61,15 @@ def test_masks_have_the_frame_shape(shape):
     rgb = np.random.default_rng(0).integers(0, 255, (*shape, 3), dtype=np.uint8)
     mask = cell_mask(rgb, 5, 8)
     assert mask.shape == shape and mask.dtype == bool and mask.any()
+
+
+def test_the_pointers_support_cuts_a_region_that_bleeds_onto_a_neighbour():
+    rgb = np.full((40, 40, 3), 128, np.uint8)
+    rgb[10:20, 10:30] = (240, 240, 240)  # a white bar on a white basin: one colour region
+    support = np.zeros((8, 8), bool)
+    support[2:4, 2:4] = True  # the pointer rates only the left 10x10 part
+    whole = cell_mask(rgb, 2 * 8 + 2, 8)
+    cut = cell_mask(rgb, 2 * 8 + 2, 8, support)
+    assert whole[10:20, 10:30].all()
+    assert cut[10:20, 10:20].all() and not cut[:, 20:].any()
+    assert np.array_equal(cell_mask(rgb, 2 * 8 + 2, 8, np.zeros((8, 8), bool)), whole)
