@@ -65,21 +65,29 @@ def merge_results(path: Path, agent: str, split: str, summary: dict) -> dict:
     return data["agents"]
 
 
+def _gap(seen: dict, unseen: dict) -> str:
+    """Seen minus unseen SR in points, signed ("–" unless both splits were run)."""
+    if seen.get("SR") is None or unseen.get("SR") is None:
+        return "–"
+    return f"{100 * (seen['SR'] - unseen['SR']):+.2f}"
+
+
 def table1(results: dict) -> str:
-    """Markdown: one row per agent, seen and unseen SR/GC/PLWSR/PLWGC (percent)."""
+    """Markdown: one row per agent, seen and unseen SR/GC/PLWSR/PLWGC (percent), the
+    seen-minus-unseen SR gap (points) and the episode counts."""
     lines = []
     for seen, unseen in PAIRS:
         if not any(seen in r or unseen in r for r in results.values()):
             continue
         kind = seen.split("_")[0]
         lines += [f"**{kind}** | Seen SR | GC | PLWSR | PLWGC | Unseen SR | GC | PLWSR | PLWGC"
-                  " | n seen / unseen",
-                  "|".join(["---"] * 10)]
+                  " | SR seen − unseen | n seen / unseen",
+                  "|".join(["---"] * 11)]
         for agent, by_split in results.items():
             s, u = by_split.get(seen, {}), by_split.get(unseen, {})
             cells = [_pct(s.get(c)) for c in COLUMNS] + [_pct(u.get(c)) for c in COLUMNS]
-            lines.append(" | ".join([agent] + cells + [f"{s.get('episodes', 0)} / "
-                                                        f"{u.get('episodes', 0)}"]))
+            lines.append(" | ".join([agent] + cells + [_gap(s, u), f"{s.get('episodes', 0)} / "
+                                                                   f"{u.get('episodes', 0)}"]))
         lines.append("")
     return "\n".join(lines)
 

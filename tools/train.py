@@ -27,11 +27,12 @@ from tools.config_flags import flag, to_argv
 # steps measured 53.6 % grounding against 55.8 %).
 # The object encoder (crops; contrast between views plus program words along the instance
 # id) adds to the propagated recipe's features; the paper's recipe (concepts_paper, agent
-# ecl-paper-recipe) trains beside it on pooled features, at the paper budget only.
+# ecl-paper-recipe) trains beside it on pooled features, and the end-to-end baseline (bc,
+# agent bc-et) on the same demonstrations, at the paper budget only.
 DEMO_STEPS = {"parser": 300, "depth": 400, "depth_supervised": 300, "proposals": 800,
               "encoder": 300, "concepts": 500}
 PAPER_STEPS = {"parser": 1500, "depth": 6000, "depth_supervised": 6000, "proposals": 6000,
-               "encoder": 1500, "concepts": 500, "concepts_paper": 1500}
+               "encoder": 1500, "concepts": 500, "concepts_paper": 1500, "bc": 2400}
 BUDGETS = {"demo": DEMO_STEPS, "paper": PAPER_STEPS}
 
 
@@ -135,6 +136,8 @@ def _plan(data: Path, out: Path, steps: dict) -> list[tuple[str, str, list[str],
         plan.append(("concepts_paper", "concepts", ["--recipe", "paper"] + _paths(
             data=data, out=out / "concepts_paper", proposals_dir=out / "proposals")
             + to_argv(s["concepts_paper"]), ("proposals",)))
+    if "bc" in s:   # the end-to-end baseline (ecl_baselines/bc): OUT/bc_et, no ECL module
+        plan.append(("bc_et", "bc", _paths(data=data, out=out) + to_argv(s["bc"]), ()))
     return plan
 
 
@@ -147,12 +150,16 @@ def module_settings(steps: dict) -> dict[str, dict]:
     from ecl_agent.depth import DepthConfig
     from ecl_agent.object_encoder import EncoderConfig
     from ecl_agent.proposals import ProposalConfig
+    from ecl_baselines.bc.config import BCConfig
     from tools.train_perception import RECIPES
     settings = {name: {"steps": n} for name, n in steps.items()}
     settings["encoder"]["words"] = 1.0
+    if "bc" in settings:
+        settings["bc"]["batch"] = 4   # 2400 steps of 4 demonstrations: about 45 min on 2 cores
     classes = {"depth": DepthConfig, "depth_supervised": DepthConfig,
                "proposals": ProposalConfig, "encoder": EncoderConfig,
-               "concepts": RECIPES["propagated"], "concepts_paper": RECIPES["paper"]}
+               "concepts": RECIPES["propagated"], "concepts_paper": RECIPES["paper"],
+               "bc": BCConfig}
     for name, values in settings.items():
         cls = classes.get(name)
         if cls is not None:
