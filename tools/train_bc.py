@@ -10,17 +10,10 @@ The policy goes to ``OUT/bc_<arch>/policy.pt`` (rerunning resumes from it), wher
 
 from __future__ import annotations
 
-import sys
 from dataclasses import fields
 from pathlib import Path
 
-try:
-    import ecl_baselines  # noqa: F401
-except ImportError:  # an editable install made before ecl_baselines existed maps only the
-    # older packages; the checkout's root holds it (`pip install -e .` makes this moot)
-    sys.path.append(str(Path(__file__).resolve().parents[1]))
-
-from ecl_baselines.bc.config import ARCHS, BCConfig  # noqa: E402
+from ecl_baselines.bc.config import ARCHS, BCConfig
 
 
 def model_dir(models: str | Path, arch: str) -> Path:
