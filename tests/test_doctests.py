@@ -9,7 +9,7 @@ import pkgutil
 
 import pytest
 
-PACKAGES = ("ecl_sim", "ecl_agent", "tools")
+PACKAGES = ("ecl_sim", "ecl_agent", "ecl_baselines", "tools")
 
 
 def module_names() -> list[str]:
