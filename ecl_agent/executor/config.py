@@ -39,6 +39,13 @@ class ExecutorConfig:
     put_spot: float = 0.25
     """Metres: half-width of the box an object put down is looked for in, when the
     receptacle it went into is not mapped."""
+    explore_horizon: float = 30.0
+    """Degrees down: the camera tilt an exploration leg and its full turn are made at
+    (level enough to map the room; the last look at a counter may have left it at 60,
+    which maps only the floor at the agent's feet)."""
+    turned_here: float = 0.3
+    """Metres: an exploration leg that ends this close to where the last full turn was
+    made does not turn again (a goal that cannot be walked to leaves it where it was)."""
     max_nav_steps: int = 120
     """Actions per navigation leg."""
     max_search_legs: int = 12
@@ -69,6 +76,10 @@ class ExecutorConfig:
     """Weakly mapped instances checked up close per ``GotoLocation``."""
     min_act_prob: float = 0.5
     """Probability: a proposal is acted on only when at least this likely the target."""
+    vouched_act_prob: float = 0.25
+    """Probability: a proposal grounded this weakly is still acted on when its point lies
+    in a mapped instance of the target (the map's fusion of many views vouches for it;
+    perfect perception never needs this)."""
     max_failed_opens: int = 2
     """Failed opens per receptacle stretch searched; then the next stretch."""
     search_failures: int = 4

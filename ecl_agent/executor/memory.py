@@ -47,6 +47,12 @@ class SearchMemory:
     """(class, point) where acting on that class failed on a proposal in reach."""
     last_target: tuple | None = None
     """Where the last successful interaction aimed (a proposal's point), or None."""
+    turned_at: tuple | None = None
+    """(x, y) where the last full turn of an exploration leg was made, or None."""
+
+    def turned_near(self, xy, radius: float) -> bool:
+        """Whether the last exploration turn was made within ``radius`` m of ``xy``."""
+        return self.turned_at is not None and math.dist(self.turned_at, xy) < radius
 
     # --- receptacles things were put in ------------------------------------------------
     def place(self, cls: str, box: tuple) -> None:

@@ -17,7 +17,7 @@ import math
 from dataclasses import dataclass
 from typing import Iterator
 
-from ecl_agent.executor.geometry import is_low
+from ecl_agent.executor.geometry import is_low, tilt_actions
 from ecl_agent.executor.world import act
 from ecl_sim.catalog import CATALOG
 
@@ -95,12 +95,17 @@ class MapAndExplore:
 
     @staticmethod
     def explore(ex, t: Target, goal) -> Iterator[dict]:
-        """One exploration leg to ``goal``; a full turn there when nothing was mapped."""
+        """One exploration leg to ``goal``, at the config's ``explore_horizon``; a full
+        turn there when nothing was mapped, unless the last full turn was made there."""
         ex.memory.visited.append(goal)
+        for a in tilt_actions(ex.world.pose[3], ex.config.explore_horizon):
+            yield act(a)
         ex.world.set_nav_goal(goal)
         yield from ex.navigate(ex.goal_disc(goal),
                                stop_when=lambda: ex.find(t.cls, t.avoid_placed) is not None)
-        if ex.find(t.cls, t.avoid_placed) is None:
+        if ex.find(t.cls, t.avoid_placed) is None and not ex.memory.turned_near(
+                ex.world.pose[:2], ex.config.turned_here):
+            ex.memory.turned_at = tuple(ex.world.pose[:2])
             yield from ex.look_around()
 
 

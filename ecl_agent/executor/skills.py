@@ -62,10 +62,13 @@ class Skills:
         """Candidates for ``cls`` in the current frame, within reach; with ``inside`` (a
         bbox), only those whose points lie in it (what the agent put there, when taking
         it back). Spots where acting on ``cls`` failed are passed over, and with
-        ``avoid_placed`` the receptacles an object of ``cls`` was put in."""
+        ``avoid_placed`` the receptacles an object of ``cls`` was put in. Besides the
+        proposals this frame grounds surely enough, the weaker ones the map vouches for
+        (see :meth:`vouched`)."""
         m = self.memory
         cands = self.world.percept.candidates(cls, max_distance=self.config.reach,
                                               min_prob=self.config.min_act_prob)
+        cands = cands + self.vouched(cls, {c[0] for c in cands})
         if inside is not None:
             cands = [c for c in cands if self._point_in(c[0], inside)]
             if not cands and self.taking_back:  # the agent put it there: what lies there
@@ -74,9 +77,28 @@ class Skills:
             cands = [c for c in cands if not self._passed_over(c[0], cls, avoid_placed)]
         return cands
 
-    def _point_in(self, k: int, box) -> bool:
+    def vouched(self, cls: str, taken: set) -> list[tuple[int, float, float]]:
+        """Proposals in reach grounded as ``cls`` only weakly in this frame (down to the
+        config's ``vouched_act_prob``) whose point lies in a mapped instance of ``cls``:
+        the map fused many views of that spot, and one frame's grounding of a small
+        object swings from view to view. Not in ``taken``; likeliest first."""
+        cfg = self.config
+        if cfg.vouched_act_prob >= cfg.min_act_prob:
+            return []
+        weak = [c for c in self.world.percept.candidates(cls, max_distance=cfg.reach,
+                                                         min_prob=cfg.vouched_act_prob)
+                if c[0] not in taken]
+        if not weak:
+            return []
+        insts = [i for i in self.world.map.instances(cls, min_prob=cfg.min_instance_prob)
+                 if not self.memory.is_gone(i["centroid"][:3])
+                 and not self.memory.rejected_instance(i, cls)]
+        return [c for c in weak if any(self._point_in(c[0], i["bbox"], margin=0.05)
+                                       for i in insts)]
+
+    def _point_in(self, k: int, box, margin: float = 0.1) -> bool:
         xyz = self.point(k)
-        return xyz is not None and in_box(xyz, box, 0.1)
+        return xyz is not None and in_box(xyz, box, margin)
 
     def _passed_over(self, k: int, cls: str, avoid_placed: bool) -> bool:
         xyz = self.point(k)
