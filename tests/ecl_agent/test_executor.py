@@ -681,3 +681,86 @@ def test_search_memory_answers_by_place_and_class():
     assert side == (1, 0) and m.front((2.98, 4.01, 0.2), lambda: (0, 1)) == (1, 0)
     assert judged == [1]
     assert m.miss((1.0, 2.0, 0.0)) == 1 and m.miss((1.0, 2.0, 0.0)) == 2
+
+
+def test_a_weakly_grounded_proposal_is_acted_on_where_the_map_vouches_for_the_target():
+    """One frame grounds a small mug at 0.3 (below min_act_prob): it is a candidate when
+    its point lies in a mapped mug instance, not when the map holds no mug there, the
+    instance was given up, or the frame grounds it weaker than vouched_act_prob."""
+    from ecl_agent import executor as ex
+
+    class Percept:
+        masks = np.ones((1, 4, 4), bool)
+
+        def __init__(self, p):
+            self.p = p
+
+        def candidates(self, cls, max_distance=float("inf"), min_prob=0.0, **kw):
+            return [(0, self.p, 0.9)] if cls == "Mug" and self.p >= min_prob else []
+
+    class Map:
+        def __init__(self, insts):
+            self.insts = insts
+
+        def instances(self, cls, min_prob=0.5):
+            return [i for i in self.insts if i["score"] >= min_prob]
+
+    class World:
+        pose = (0.0, 0.0, 0.0, 30.0)
+
+        def mask_point(self, mask):
+            return np.array([1.0, 0.0, 0.9])
+
+    mug = {"centroid": (1.02, 0.0, 0.9), "bbox": (0.95, -0.05, 0.85, 1.08, 0.05, 0.95),
+           "score": 0.9, "cells": np.zeros((1, 2), int)}
+    elsewhere = dict(mug, centroid=(2.0, 0.0, 0.9), bbox=(1.95, -0.05, 0.85, 2.05, 0.05, 0.95))
+    world = World()
+    e = ex.Executor(world=world, program=[])
+    world.percept, world.map = Percept(0.3), Map([mug])
+    assert [c[0] for c in e.visible("Mug")] == [0]
+    world.map = Map([elsewhere])
+    assert e.visible("Mug") == []
+    world.percept = Percept(0.2)                        # below vouched_act_prob
+    world.map = Map([mug])
+    assert e.visible("Mug") == []
+    world.percept = Percept(0.3)
+    e.memory.give_up(mug["centroid"])
+    assert e.visible("Mug") == []
+    strict = ex.Executor(world=world, program=[],
+                         config=ex.ExecutorConfig(vouched_act_prob=0.5))
+    world.map = Map([mug])
+    assert strict.visible("Mug") == []                  # switched off: the frame alone
+
+
+def test_an_exploration_leg_levels_the_camera_and_turns_once_per_spot():
+    """An exploration leg first tilts back to explore_horizon (a look down at a counter
+    left it at 60); a leg that ends where the last full turn was made does not turn
+    again, one that ends elsewhere does."""
+    from ecl_agent import executor as ex
+
+    class Map:
+        def instances(self, cls, min_prob=0.5):
+            return []
+
+    class World:
+        pose = (0.0, 0.0, 0.0, 60.0)
+        map = Map()
+
+        def set_nav_goal(self, xy):
+            pass
+
+    world = World()
+    e = ex.Executor(world=world, program=[])
+    e.goal_disc = lambda xy, radius=0.5: None
+
+    def navigate(goal, stop_when=None):
+        yield from ()
+        return False
+    e.navigate = navigate
+    explore = ex.search.MapAndExplore.explore
+    actions = [a["action"] for a in explore(e, ex.Target("Mug"), (3.0, 0.0))]
+    assert actions == ["LookUp", "LookUp"] + ["RotateLeft"] * 4
+    world.pose = (0.1, 0.0, 0.0, 30.0)                 # the next goal could not be walked to
+    assert [a["action"] for a in explore(e, ex.Target("Mug"), (0.0, 3.0))] == []
+    world.pose = (1.0, 0.0, 0.0, 30.0)                 # this one could
+    assert [a["action"] for a in explore(e, ex.Target("Mug"), (0.0, -3.0))] == ["RotateLeft"] * 4
