@@ -30,13 +30,16 @@ def _type_of(value):
 
 
 def add_config_flags(p: argparse.ArgumentParser, cls, defaults: bool = True) -> None:
-    """One flag per field of ``cls``. ``defaults=False``: every flag defaults to None
-    (several configs share one parser; :func:`given` then picks what was set)."""
+    """One flag per field of ``cls`` (its metadata's ``help``, and ``choices`` where
+    given). ``defaults=False``: every flag defaults to None (several configs share one
+    parser; :func:`given` then picks what was set)."""
     base = cls()
     for f in dataclasses.fields(cls):
         value = getattr(base, f.name)
         help_ = f.metadata.get("help", "")
         kw = {"default": value if defaults else None, "help": f"{help_} (default {value})"}
+        if "choices" in f.metadata:
+            kw["choices"] = list(f.metadata["choices"])
         if isinstance(value, bool):
             p.add_argument(flag(f.name), action=argparse.BooleanOptionalAction, **kw)
         elif isinstance(value, tuple):

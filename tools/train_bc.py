@@ -13,7 +13,8 @@ from __future__ import annotations
 from dataclasses import fields
 from pathlib import Path
 
-from ecl_baselines.bc.config import ARCHS, BCConfig
+from ecl_baselines.bc.config import BCConfig
+from tools.config_flags import add_config_flags
 
 
 def model_dir(models: str | Path, arch: str) -> Path:
@@ -25,20 +26,7 @@ def add_arguments(p) -> None:
     p.add_argument("--data", required=True, help="dataset root (holds the train split)")
     p.add_argument("--out", required=True,
                    help="models directory (the policy goes to OUT/bc_<arch>; resumes)")
-    defaults = BCConfig()
-    for f in fields(BCConfig):
-        value = getattr(defaults, f.name)
-        flag = "--" + f.name.replace("_", "-")
-        help_ = f.metadata.get("help", "")
-        if f.name == "arch":
-            p.add_argument(flag, choices=list(ARCHS), default=value,
-                           help=f"{help_} (default {value})")
-        elif isinstance(value, tuple):
-            p.add_argument(flag, type=int, nargs="+", default=list(value),
-                           help=f"{help_} (default {' '.join(map(str, value))})")
-        else:
-            p.add_argument(flag, type=type(value), default=value,
-                           help=f"{help_} (default {value})")
+    add_config_flags(p, BCConfig)
     p.add_argument("--limit", type=int, default=None,
                    help="train on the first N demonstrations only")
     p.add_argument("--threads", type=int, default=1, help="torch threads")

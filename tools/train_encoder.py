@@ -10,22 +10,13 @@ from __future__ import annotations
 from dataclasses import fields
 
 from ecl_agent.object_encoder import EncoderConfig
+from tools.config_flags import add_config_flags
 
 
 def add_arguments(p) -> None:
     p.add_argument("--data", required=True, help="dataset root (holds the train split)")
     p.add_argument("--out", required=True, help="run directory (encoder.pt; resumes)")
-    defaults = EncoderConfig()
-    for f in fields(EncoderConfig):
-        value = getattr(defaults, f.name)
-        flag = "--" + f.name.replace("_", "-")
-        help_ = f.metadata.get("help", "")
-        if isinstance(value, tuple):
-            p.add_argument(flag, type=int, nargs="+", default=list(value),
-                           help=f"{help_} (default {' '.join(map(str, value))})")
-        else:
-            p.add_argument(flag, type=type(value), default=value,
-                           help=f"{help_} (default {value})")
+    add_config_flags(p, EncoderConfig)
     p.add_argument("--threads", type=int, default=1,
                    help="torch threads (1: train all runs modules side by side)")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")

@@ -8,15 +8,15 @@ from dataclasses import asdict, dataclass, field, fields
 ARCHS: tuple[str, ...] = ("et",)
 
 
-def _field(default, help: str):
-    return field(default=default, metadata={"help": help})
+def _field(default, help: str, **metadata):
+    return field(default=default, metadata={"help": help, **metadata})
 
 
 @dataclass(frozen=True)
 class BCConfig:
     """Every setting of the E.T.-style policy and of its training."""
 
-    arch: str = _field("et", f"architecture, one of {', '.join(ARCHS)}")
+    arch: str = _field("et", f"architecture, one of {', '.join(ARCHS)}", choices=ARCHS)
     image_size: int = _field(64, "frames are resized to this side, pixels (the CNN input)")
     widths: tuple = _field((16, 32, 64, 128), "CNN channels of the four stride-2 stages")
     d_model: int = _field(128, "transformer width")
