@@ -18,7 +18,7 @@ Subcommands (``python -m tools.parse_cmd <cmd> ...``; the ``ecl`` CLI wires the 
 * ``eval --model RUN_DIR [--split valid_unseen|test_unseen]``: exact match on generated
   held-out phrasings (valid_unseen unless test_unseen is named) and
   on the human ALFRED set (crowd instructions, refined, paraphrases), with skip counts;
-  each strict and under the family rule (:func:`ecl_agent.parser.right_by_family`), and
+  each strict and under the family rule (:func:`ecl_agent.parser_eval.right_by_family`), and
   on the held-out sentences with and without unseen-only words, and per such word.
 """
 
@@ -209,7 +209,8 @@ def _summary(result: dict) -> dict:
 
 
 def run_eval(args) -> dict:
-    from ecl_agent.parser import ParserModel, evaluate
+    from ecl_agent.parser import ParserModel
+    from ecl_agent.parser_eval import evaluate
     from ecl_agent.parser_data import HUMAN_SOURCES, load_human_set
     from ecl_sim.language_coverage import human_set_path
     _threads()

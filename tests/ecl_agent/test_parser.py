@@ -5,6 +5,8 @@ import pytest
 import torch
 
 from ecl_agent import parser as P
+from ecl_agent import parser_eval as PE
+from ecl_agent.parser_data import task_key
 from ecl_agent.checkpoint import load, save
 from ecl_sim.tasks import TASK_KEYS
 
@@ -144,8 +146,8 @@ def test_out_of_domain_probability_lowers_confidence():
 
 def test_ambiguous_classes_count_only_for_the_lenient_match():
     gold = _task(("look_at_obj_in_light", "Candle", None, None, "DeskLamp", False))
-    assert P._same_up_to_ambiguity({**gold, "toggle_target": "FloorLamp"}, gold)
-    assert not P._same_up_to_ambiguity({**gold, "object_target": "Vase"}, gold)
+    assert PE._same_up_to_ambiguity({**gold, "toggle_target": "FloorLamp"}, gold)
+    assert not PE._same_up_to_ambiguity({**gold, "object_target": "Vase"}, gold)
 
 
 LAMP_TASK = ("look_at_obj_in_light", "Candle", None, None, "FloorLamp", False)
@@ -179,17 +181,17 @@ def test_the_family_rule_accepts_a_family_only_where_the_sentence_does_not_name_
     gold = _task(("look_at_obj_in_light", "Candle", None, None, "DeskLamp", False))
     text = "look at the candle under the lamp"
     family = _parse_of(LAMP_TASK, text)
-    assert P.task_key(family) != P.task_key(gold)            # strict: wrong
-    assert P.right_by_family(family, gold, text)             # the family holds DeskLamp
+    assert task_key(family) != task_key(gold)            # strict: wrong
+    assert PE.right_by_family(family, gold, text)             # the family holds DeskLamp
     named = "look at the candle under the desk lamp"         # the text names the class
-    assert not P.right_by_family(family, gold, named)
+    assert not PE.right_by_family(family, gold, named)
     unseen = "look at the candle under the reading lamp"    # unseen-only, still a name
-    assert not P.right_by_family(family, gold, unseen)
+    assert not PE.right_by_family(family, gold, unseen)
     plain = {**family, "families": {}}                       # a wrong class, no family
-    assert not P.right_by_family(plain, gold, text)
-    assert P.right_by_family({**family, "toggle_target": "DeskLamp"}, gold, named)
+    assert not PE.right_by_family(plain, gold, text)
+    assert PE.right_by_family({**family, "toggle_target": "DeskLamp"}, gold, named)
     vase = {**family, "object_target": "Vase"}               # other fields stay strict
-    assert not P.right_by_family(vase, gold, text)
+    assert not PE.right_by_family(vase, gold, text)
 
 
 # --- a tiny trained model: plumbing, bad input, resume ------------------------------------
@@ -301,7 +303,7 @@ def test_resume_with_other_settings_is_refused(tiny):
 
 
 def test_evaluate_reports_exact_match_and_failures(tiny):
-    result = P.evaluate(tiny[2], TINY_EXAMPLES)
+    result = PE.evaluate(tiny[2], TINY_EXAMPLES)
     assert result["n"] == 4 and 0.0 <= result["exact_match"] <= result["exact_match_lenient"]
     assert result["exact_match"] <= result["exact_match_family"] <= result["exact_match_lenient"]
     assert result["n_failures"] == round(4 * (1 - result["exact_match"]))
@@ -312,13 +314,13 @@ def test_term_breakdown_counts_texts_with_each_term_and_without_any():
     texts = ["Put the saucepan on the stove", "two saucepans in the sink",
              "Refrigerate the apple", "put the apple in the fridge", "pan on the stove"]
     hits = [True, False, False, True, True]
-    out = P.term_breakdown(texts, hits, ("saucepan", "refrigerate", "washbasin"))
+    out = PE.term_breakdown(texts, hits, ("saucepan", "refrigerate", "washbasin"))
     assert out["per_term"] == {
         "saucepan": {"n": 2, "exact_match": 0.5, "exact_match_family": 0.5},
         "refrigerate": {"n": 1, "exact_match": 0.0, "exact_match_family": 0.0}}
     assert out["n_without_terms"] == 2 and out["exact_match_without_terms"] == 1.0
     assert out["n_with_terms"] == 3 and out["exact_match_with_terms"] == pytest.approx(1 / 3)
-    family = P.term_breakdown(texts, hits, ("saucepan",), [True, True, False, True, True])
+    family = PE.term_breakdown(texts, hits, ("saucepan",), [True, True, False, True, True])
     assert family["per_term"]["saucepan"] == {"n": 2, "exact_match": 0.5,
                                               "exact_match_family": 1.0}
     assert family["exact_match_without_terms_family"] == pytest.approx(2 / 3)
