@@ -116,7 +116,8 @@ def depth_metrics(models: Path, args, notes: list) -> dict:
         notes.append(f"{models / 'depth'}: no depth model; depth metrics null")
         return {}
     try:
-        from ecl_agent.depth import DepthModel, evaluate_depth
+        from ecl_agent.depth import DepthModel
+        from ecl_agent.depth_eval import evaluate_depth
     except ImportError as e:
         notes.append(f"ecl_agent.depth unavailable ({e}); depth metrics null")
         return {}

@@ -46,7 +46,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args) -> dict:
     import torch
-    from ecl_agent.depth import DepthModel, evaluate_depth, time_inference, train_depth
+    from ecl_agent.depth import DepthModel, train_depth
+    from ecl_agent.depth_eval import evaluate_depth, time_inference
     torch.set_num_threads(args.threads)
     result = {"train": train_depth(args.data, args.out, supervised=args.supervised,
                                    steps=args.steps, batch_size=args.batch_size, seed=args.seed,

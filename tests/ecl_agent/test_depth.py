@@ -9,8 +9,9 @@ import pytest
 import torch
 
 from ecl_agent.checkpoint import CheckpointError
-from ecl_agent.depth import (DepthConfig, DepthModel, depth_metrics, evaluate_depth,
-                             self_supervised_loss, supervised_loss, train_depth)
+from ecl_agent.depth import (DepthConfig, DepthModel, self_supervised_loss, supervised_loss,
+                             train_depth)
+from ecl_agent.depth_eval import depth_metrics, evaluate_depth
 from ecl_agent.depth_net import DepthNet, NetConfig
 
 TINY_NET = NetConfig(encoder=(8, 8, 16, 16, 16), decoder=(16, 16, 8, 8))
