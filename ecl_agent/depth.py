@@ -30,7 +30,8 @@ metres, from one of two sources (``SIGMA_SOURCES``):
 The self-supervised head learns where the photometric residual is noisy, which is not
 where the depth is wrong: on flat-shaded walls and doors the residual is small whatever
 the depth. So self-supervised models default to ``"scales"`` and supervised ones to
-``"head"`` (:func:`default_sigma`); :func:`ecl_agent.depth_eval.evaluate_depth` reports how both rank the error.
+``"head"`` (:func:`default_sigma`); :func:`ecl_agent.depth_eval.evaluate_depth` reports
+how both rank the error.
 
 The network works at ``DepthConfig.height x width`` (128 x 128 by default);
 :class:`DepthModel` resizes any input to it and resizes depth and sigma back.
