@@ -213,11 +213,21 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="ecl", description="ECL-Sim: households, demonstrations "
                                  "and the Embodied Concept Learner")
     sub = ap.add_subparsers(dest="command", required=True)
-
     c = sub.add_parser("catalog", help="the object catalog")
     c.add_argument("--json", action="store_true", help="print the catalog as a JSON list")
     c.set_defaults(func=cmd_catalog)
+    _add_scene_commands(sub)
+    bench = sub.add_parser("bench", help="benchmarks").add_subparsers(dest="bench_command",
+                                                                      required=True)
+    _add_simulator_benches(bench)
+    _add_data_commands(sub, bench)
+    _add_learning_commands(sub, bench)
+    _add_loop_commands(sub)
+    return ap
 
+
+def _add_scene_commands(sub) -> None:
+    """``ecl scenes list | render | validate | generate``."""
     scenes = sub.add_parser("scenes", help="the frozen benchmark scenes").add_subparsers(
         dest="scenes_command", required=True)
     s = scenes.add_parser("list", help="scene ids of a split, one per line")
@@ -237,34 +247,38 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--workers", type=int, default=2)
     s.set_defaults(func=cmd_scenes_generate)
 
-    bench = sub.add_parser("bench", help="benchmarks").add_subparsers(dest="bench_command",
-                                                                      required=True)
+
+def _add_simulator_benches(bench) -> None:
+    """``ecl bench scenes | env``."""
     b = bench.add_parser("scenes", help="scene build time, triangles, memory")
     b.add_argument("--json", action="store_true")
     b.add_argument("--cycles", type=int, default=200)
     b.set_defaults(func=cmd_bench_scenes)
-
     b = bench.add_parser("env", help="env step cost, throughput, scaling, reset memory")
     b.add_argument("--json", action="store_true")
     b.add_argument("--steps", type=int, default=200)
     b.add_argument("--resets", type=int, default=1000)
     b.set_defaults(func=cmd_bench_env)
 
-    from tools import generate_cmd, replay_cmd, view_cmd
+
+def _add_data_commands(sub, bench) -> None:
+    """Demonstrations: ``ecl generate``, ``replay``, ``dataset``, ``view``, ``bench generate``."""
+    from tools import dataset_cmd, generate_cmd, replay_cmd, view_cmd
     add_command(sub, "generate", "scripted-expert demonstrations",
                 generate_cmd.add_generate_arguments, func=generate_cmd.run_generate)
     add_command(sub, "replay", "replay trajectories and check frames match",
                 replay_cmd.add_replay_arguments, func=replay_cmd.cmd_replay)
-    from tools import dataset_cmd
     dataset_cmd.add_arguments(sub)
     add_command(bench, "generate", "trajectories per minute (1, 2 workers), bytes/frame",
                 generate_cmd.add_bench_generate_arguments, func=generate_cmd.cmd_bench_generate)
-
     add_command(sub, "view", "watch an episode in the Rerun viewer",
                 view_cmd.add_view_arguments, func=view_cmd.cmd_view)
 
+
+def _add_learning_commands(sub, bench) -> None:
+    """Training, parsing, evaluation, diagnosis and the learned modules' benchmarks."""
+    from tools import bench_agent, diagnose, evaluate_perception, parse_cmd
     from tools import evaluate as evaluate_cmd
-    from tools import evaluate_perception, parse_cmd
     from tools import train as train_cmd
     add_command(sub, "train", "train the ECL modules (depth, proposals, concepts, parser, "
                 "prior, all)", train_cmd.add_arguments,
@@ -277,12 +291,10 @@ def build_parser() -> argparse.ArgumentParser:
                                               brief=not a.json))
     add_command(sub, "evaluate", "closed-loop evaluation of an agent on splits",
                 evaluate_cmd.add_arguments, func=evaluate_cmd.run)
-    from tools import diagnose
     add_command(sub, "diagnose", "why episodes failed (funnel: seen, proposed, grounded, "
                 "mapped, reached, acted)", diagnose.add_arguments)
     add_command(bench, "parser", "parser latency, single and batched",
                 parse_cmd.add_bench_arguments, func=parse_cmd.run_bench)
-    from tools import bench_agent
     add_command(bench, "perception", "depth + proposals + grounding per frame (ms)",
                 bench_agent.add_perception_arguments, func=bench_agent.run_perception)
     add_command(bench, "agent", "ECL agent compute per step, env step excluded (ms)",
@@ -290,13 +302,15 @@ def build_parser() -> argparse.ArgumentParser:
     add_command(bench, "parser-accuracy", "parser exact match: generated and human",
                 parse_cmd.add_eval_arguments, func=parse_cmd.run_eval)
 
+
+def _add_loop_commands(sub) -> None:
+    """``ecl demo`` and ``ecl paper``: the whole closed loop."""
     d = sub.add_parser("demo", help="the closed loop on small defaults (under an hour on 2 cores)")
     _add_loop_arguments(d, "runs/demo", episodes=60, eval_episodes=10)
     d.set_defaults(func=cmd_demo)
     pp = sub.add_parser("paper", help="the full-size configuration: Table 1 (hours)")
     _add_loop_arguments(pp, "runs/paper", episodes=1500, eval_episodes=40)
     pp.set_defaults(func=cmd_paper)
-    return ap
 
 
 def main(argv: list[str] | None = None) -> int:
