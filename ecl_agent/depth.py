@@ -299,6 +299,22 @@ def _lr(cfg: DepthConfig, step: int) -> float:
     return cfg.lr * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * step / cfg.steps)))
 
 
+def _train_step(net, opt, train_set: TrainingSet, loss_fn, cfg: DepthConfig, step: int
+                ) -> dict:
+    """One optimisation step (its learning rate, batch and flips are functions of the
+    step); returns the losses."""
+    for g in opt.param_groups:
+        g["lr"] = _lr(cfg, step)
+    idx = batch_indices(len(train_set), cfg.batch_size, step, cfg.seed)
+    flip = np.random.default_rng([cfg.seed, step, 1]).random(len(idx)) < 0.5
+    batch = make_batch(train_set, idx, flip & cfg.flip)
+    losses = loss_fn(net(batch["target"]), batch, cfg)
+    opt.zero_grad(set_to_none=True)
+    losses["loss"].backward()
+    opt.step()
+    return losses
+
+
 def train_depth(data: Path, out: Path, *, supervised: bool = False, steps: int | None = None,
                 batch_size: int | None = None, seed: int = 0, progress: bool = True,
                 split: str = "train", config: DepthConfig | None = None,
@@ -348,15 +364,7 @@ def train_depth(data: Path, out: Path, *, supervised: bool = False, steps: int |
                disable=not progress, unit="step")
     end = cfg.steps if stop_at is None else min(cfg.steps, max(stop_at, start))
     for step in range(start, end):
-        for g in opt.param_groups:
-            g["lr"] = _lr(cfg, step)
-        idx = batch_indices(len(train_set), cfg.batch_size, step, cfg.seed)
-        flip = np.random.default_rng([cfg.seed, step, 1]).random(len(idx)) < 0.5
-        batch = make_batch(train_set, idx, flip & cfg.flip)
-        losses = loss_fn(net(batch["target"]), batch, cfg)
-        opt.zero_grad(set_to_none=True)
-        losses["loss"].backward()
-        opt.step()
+        losses = _train_step(net, opt, train_set, loss_fn, cfg, step)
         for k, v in losses.items():
             history.setdefault(k, []).append(float(v.detach()))
         bar.update(1)

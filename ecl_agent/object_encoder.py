@@ -370,6 +370,22 @@ def word_loss(enc: ObjectEncoder, emb: torch.Tensor, words: torch.Tensor,
     return F.cross_entropy(logits, words[keep])
 
 
+def _step_loss(enc, views: dict, groups: list, worded, config: EncoderConfig, step: int
+               ) -> torch.Tensor:
+    """The loss of batch ``step`` (drawn from an RNG seeded by ``(seed, step)``): InfoNCE
+    between two views of each instance, plus the program-word term where asked."""
+    rng = np.random.default_rng([config.seed, step])
+    a, b = sample_pairs(groups, config.batch, rng, worded)
+    idx = np.concatenate([a, b])
+    emb = enc(augment(views["crops"][idx], config, rng))
+    z = enc.head(emb)
+    loss = info_nce(z[:len(a)], z[len(a):], config.temperature)
+    if worded is not None:
+        loss = loss + config.words * word_loss(enc, emb, views["word"][idx],
+                                               config.temperature)
+    return loss
+
+
 def train_encoder(data, out, config: EncoderConfig = EncoderConfig(), *,
                   progress: bool = True, checkpoint_every: int = 100,
                   views: dict | None = None) -> dict:
@@ -408,15 +424,7 @@ def train_encoder(data, out, config: EncoderConfig = EncoderConfig(), *,
     bar = tqdm(range(start, config.steps), desc="encoder", disable=not progress,
                initial=start, total=config.steps)
     for step in bar:
-        rng = np.random.default_rng([config.seed, step])
-        a, b = sample_pairs(groups, config.batch, rng, worded)
-        idx = np.concatenate([a, b])
-        emb = enc(augment(views["crops"][idx], config, rng))
-        z = enc.head(emb)
-        loss = info_nce(z[:len(a)], z[len(a):], config.temperature)
-        if worded is not None:
-            loss = loss + config.words * word_loss(enc, emb, views["word"][idx],
-                                                   config.temperature)
+        loss = _step_loss(enc, views, groups, worded, config, step)
         opt.zero_grad()
         loss.backward()
         opt.step()
