@@ -299,6 +299,22 @@ def _lr(cfg: DepthConfig, step: int) -> float:
     return cfg.lr * (0.05 + 0.95 * 0.5 * (1 + math.cos(math.pi * step / cfg.steps)))
 
 
+def _restore(out: Path, cfg: DepthConfig) -> tuple:
+    """(config, network, optimiser, step) of a fresh run, or of the one saved in ``out``
+    (whose settings must agree, :func:`_resume_config`)."""
+    ckpt = checkpoint.latest(out, CHECKPOINT)
+    if ckpt is not None:
+        cfg = _resume_config(ckpt, cfg, out / f"{CHECKPOINT}.pt")
+    torch.manual_seed(cfg.seed)
+    net = DepthNet(cfg.net)
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    if ckpt is None:
+        return cfg, net, opt, 0
+    net.load_state_dict(ckpt["model"])
+    opt.load_state_dict(ckpt["optimizer"])
+    return cfg, net, opt, int(ckpt["step"])
+
+
 def _train_step(net, opt, train_set: TrainingSet, loss_fn, cfg: DepthConfig, step: int
                 ) -> dict:
     """One optimisation step (its learning rate, batch and flips are functions of the
@@ -336,17 +352,7 @@ def train_depth(data: Path, out: Path, *, supervised: bool = False, steps: int |
     cfg = dataclasses.replace(cfg, supervised=supervised, seed=seed,
                               steps=steps or cfg.steps, batch_size=batch_size or cfg.batch_size,
                               pair_window=pair_window or cfg.pair_window)
-    ckpt = checkpoint.latest(out, CHECKPOINT)
-    if ckpt is not None:
-        cfg = _resume_config(ckpt, cfg, out / f"{CHECKPOINT}.pt")
-    torch.manual_seed(cfg.seed)
-    net = DepthNet(cfg.net)
-    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
-    start = 0
-    if ckpt is not None:
-        net.load_state_dict(ckpt["model"])
-        opt.load_state_dict(ckpt["optimizer"])
-        start = int(ckpt["step"])
+    cfg, net, opt, start = _restore(out, cfg)
     train_set = load_training_set(data, split, cfg, progress) if start < cfg.steps else None
     if train_set is not None and len(train_set) == 0:
         raise ValueError(f"{data}/{split}: no training items")
