@@ -305,6 +305,16 @@ def test_an_interaction_mask_is_its_largest_part():
     assert (main_part(single) == single).all() and not main_part(np.zeros((3, 3), bool)).any()
 
 
+class ScoredMap:
+    """A map stub holding instances of one class, each with its ``score``."""
+
+    def __init__(self, insts):
+        self.insts = insts
+
+    def instances(self, cls, min_prob=0.5):
+        return [i for i in self.insts if i["score"] >= min_prob]
+
+
 def _drain(gen):
     """Run an executor generator to its end; its return value."""
     try:
@@ -320,13 +330,6 @@ def test_weakly_mapped_targets_are_checked_up_close_one_by_one():
     are given up, and instances above the weak threshold only are considered."""
     from ecl_agent import executor as ex
 
-    class Map:
-        def __init__(self, insts):
-            self.insts = insts
-
-        def instances(self, cls, min_prob=0.5):
-            return [i for i in self.insts if i["score"] >= min_prob]
-
     class World:
         pose = (0.0, 0.0, 0.0, 30.0)
 
@@ -335,7 +338,7 @@ def test_weakly_mapped_targets_are_checked_up_close_one_by_one():
                 "score": score, "cells": np.zeros((1, 2), int)}
 
     world = World()
-    world.map = Map([inst(1.0, 0.3), inst(2.0, 0.3), inst(3.0, 0.1)])
+    world.map = ScoredMap([inst(1.0, 0.3), inst(2.0, 0.3), inst(3.0, 0.1)])
     e = ex.Executor(world=world, program=[])
     visited = []
 
@@ -698,13 +701,6 @@ def test_a_weakly_grounded_proposal_is_acted_on_where_the_map_vouches_for_the_ta
         def candidates(self, cls, max_distance=float("inf"), min_prob=0.0, **kw):
             return [(0, self.p, 0.9)] if cls == "Mug" and self.p >= min_prob else []
 
-    class Map:
-        def __init__(self, insts):
-            self.insts = insts
-
-        def instances(self, cls, min_prob=0.5):
-            return [i for i in self.insts if i["score"] >= min_prob]
-
     class World:
         pose = (0.0, 0.0, 0.0, 30.0)
 
@@ -716,19 +712,19 @@ def test_a_weakly_grounded_proposal_is_acted_on_where_the_map_vouches_for_the_ta
     elsewhere = dict(mug, centroid=(2.0, 0.0, 0.9), bbox=(1.95, -0.05, 0.85, 2.05, 0.05, 0.95))
     world = World()
     e = ex.Executor(world=world, program=[])
-    world.percept, world.map = Percept(0.3), Map([mug])
+    world.percept, world.map = Percept(0.3), ScoredMap([mug])
     assert [c[0] for c in e.visible("Mug")] == [0]
-    world.map = Map([elsewhere])
+    world.map = ScoredMap([elsewhere])
     assert e.visible("Mug") == []
     world.percept = Percept(0.2)                        # below vouched_act_prob
-    world.map = Map([mug])
+    world.map = ScoredMap([mug])
     assert e.visible("Mug") == []
     world.percept = Percept(0.3)
     e.memory.give_up(mug["centroid"])
     assert e.visible("Mug") == []
     strict = ex.Executor(world=world, program=[],
                          config=ex.ExecutorConfig(vouched_act_prob=0.5))
-    world.map = Map([mug])
+    world.map = ScoredMap([mug])
     assert strict.visible("Mug") == []                  # switched off: the frame alone
 
 
