@@ -69,7 +69,8 @@ class ECLAgent:
                    program=parsed.get("program_text"))
         # the episode's seed alone (never a per-process counter): the same episode gives
         # the same actions whatever worker runs it, in whatever order
-        self._gen = Executor(self, self.program, seed=[self.seed, start.seed]).run()
+        self._gen = Executor(self, self.program, seed=[self.seed, start.seed],
+                             alternatives=parsed.get("alternatives")).run()
 
     def act(self, observation: dict) -> dict:
         self.last_success = bool(observation["last_action_success"])

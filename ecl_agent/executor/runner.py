@@ -31,9 +31,12 @@ class Executor(Skills):
     the world and ``seed`` (which seeds the exploration goals)."""
 
     def __init__(self, world: World, program: list[dict], seed: int | list[int] = 0,
-                 config: ExecutorConfig = DEFAULT):
+                 config: ExecutorConfig = DEFAULT, alternatives: dict | None = None):
         super().__init__(world, config, SearchMemory(config))
         self.program = program
+        # class in the program -> the other classes its words may mean, likeliest first
+        # (the parser's reading of a family word such as "the knife")
+        self.alternatives = {k: list(v) for k, v in (alternatives or {}).items()}
         self.rng = np.random.default_rng(seed)
         self.subgoal = 0
         self.handlers = dict(HANDLERS)  # subgoal action -> handler(executor, subgoal)

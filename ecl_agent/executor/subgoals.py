@@ -14,8 +14,8 @@ from ecl_agent.executor.geometry import bbox_centre, in_box
 from ecl_agent.executor.world import SubgoalFailed
 
 # Classes one common word names ("lamp", "light"): when the parser's choice is nowhere to
-# be found, the executor goes for the other. Only for toggled lights, where either serves
-# the instruction; an object to carry or put stays the one the parser read.
+# be found, the executor goes for the other, whatever the text said (either serves a
+# toggled light). Other families are tried only where the parser read a family word.
 SAME_WORD = {"DeskLamp": "FloorLamp", "FloorLamp": "DeskLamp"}
 
 
@@ -29,6 +29,15 @@ def is_second_pick(ex, sg: dict) -> bool:
     (the second object of a two-object task: the first one is passed over)."""
     return any(p["action"] == "PutObject" and p["target"] == sg["target"]
                for p in ex.program[:ex.subgoal])
+
+
+def others(ex, cls: str) -> list[str]:
+    """What else the program's ``cls`` may be, likeliest first: the other members of the
+    family the instruction named it by (the parser's ``alternatives``: "the knife" may be
+    a butter knife), else the other lamp (:data:`SAME_WORD`)."""
+    if ex.alternatives.get(cls):
+        return list(ex.alternatives[cls])
+    return [SAME_WORD[cls]] if cls in SAME_WORD else []
 
 
 def substitute(ex, old: str, new: str) -> None:
@@ -60,18 +69,18 @@ def put_spot(ex, recep: str) -> tuple | None:
 
 def goto_location(ex, sg) -> Iterator[dict]:
     """Go to ``target`` (passing over where one was put, when the next subgoal picks up
-    a second one; square in front of a basin to rinse in); "the lamp" may be the other
-    kind of lamp."""
+    a second one; square in front of a basin to rinse in); when it is nowhere to be found,
+    the classes the instruction's words may also mean (:func:`others`)."""
     nxt = ex.program[ex.subgoal + 1] if ex.subgoal + 1 < len(ex.program) else None
     avoid = nxt is not None and nxt["action"] == "PickupObject" and is_second_pick(ex, nxt)
     basin = nxt is not None and nxt["action"] == "CleanObject"  # to see into the basin
     found = yield from ex.goto(sg["target"], avoid_placed=avoid, close=basin, head_on=basin)
-    other = SAME_WORD.get(sg["target"])
-    if not found and other is not None:
+    for other in [] if found else others(ex, sg["target"]):
         found = yield from ex.goto(other, avoid_placed=avoid, close=basin, head_on=basin)
         if found:
             ex.world.event("substituted", target=sg["target"], by=other)
             substitute(ex, sg["target"], other)
+            break
     if not found:
         raise SubgoalFailed("target_not_found", sg["target"])
 

@@ -760,3 +760,44 @@ def test_an_exploration_leg_levels_the_camera_and_turns_once_per_spot():
     assert [a["action"] for a in explore(e, ex.Target("Mug"), (0.0, 3.0))] == []
     world.pose = (1.0, 0.0, 0.0, 30.0)                 # this one could
     assert [a["action"] for a in explore(e, ex.Target("Mug"), (0.0, -3.0))] == ["RotateLeft"] * 4
+
+
+def test_a_family_word_lets_the_executor_go_for_the_other_member():
+    """"The knife" read as Knife: when no knife is found, the parser's alternatives
+    (ButterKnife) are looked for and the rest of the program reads the one found; without
+    alternatives the subgoal fails, and a lamp still falls back on the other lamp."""
+    from ecl_agent import executor as ex
+    from ecl_agent.executor.world import SubgoalFailed
+    from ecl_agent.executor.subgoals import goto_location
+
+    class World:
+        pose = (0.0, 0.0, 0.0, 30.0)
+        events = []
+
+        def event(self, name, **fields):
+            self.events.append((name, fields))
+
+    program = [{"action": "GotoLocation", "target": "Knife"},
+               {"action": "PickupObject", "target": "Knife"}]
+
+    def executor(alternatives, present):
+        e = ex.Executor(world=World(), program=list(program), alternatives=alternatives)
+        sought = []
+
+        def goto(cls, avoid_placed=False, close=False, head_on=False):
+            sought.append(cls)
+            yield from ()
+            return cls in present
+        e.goto = goto
+        return e, sought
+
+    e, sought = executor({"Knife": ["ButterKnife"]}, {"ButterKnife"})
+    _drain(goto_location(e, e.program[0]))
+    assert sought == ["Knife", "ButterKnife"] and e.program[1]["target"] == "ButterKnife"
+    e, sought = executor(None, {"ButterKnife"})
+    with pytest.raises(SubgoalFailed):
+        _drain(goto_location(e, e.program[0]))
+    assert sought == ["Knife"]
+    e, sought = executor(None, {"DeskLamp"})
+    _drain(goto_location(e, {"action": "GotoLocation", "target": "FloorLamp"}))
+    assert sought == ["FloorLamp", "DeskLamp"]
