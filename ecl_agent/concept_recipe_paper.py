@@ -277,10 +277,7 @@ def check_resumable(prev: dict, config: PaperConfig, descriptor: dict, path: Pat
     if pc.get("recipe", RECIPE) != RECIPE:           # older paper checkpoints name none
         raise ValueError(f"{path}: not a checkpoint of the paper recipe (recipe "
                          f"{pc['recipe']!r}); train into a new --out")
-    removed = [f"{k}={pc[k]!r}" for k, v in REMOVED_OPTIONS.items() if k in pc and pc[k] != v]
-    if removed:
-        raise ValueError(f"{path}: trained with a removed option ({', '.join(removed)}); "
-                         "train into a new --out")
+    configs.refuse_removed(path, pc, REMOVED_OPTIONS)
     configs.refuse_changes(path, stored_config(prev), config, ignore=("steps",))
     before = pc.get("descriptor") or {"kind": "pooled"}
     if before != descriptor:

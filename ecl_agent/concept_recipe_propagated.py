@@ -252,10 +252,7 @@ def check_previous(prev: dict, config: PropagatedConfig, inputs: dict, path: Pat
     if pc.get("recipe") != RECIPE:
         raise ValueError(f"{path}: not a checkpoint of the propagated recipe "
                          f"(recipe {pc.get('recipe', 'paper')!r}); train into a new --out")
-    removed = [f"{k}={pc[k]!r}" for k, v in REMOVED_OPTIONS.items() if k in pc and pc[k] != v]
-    if removed:
-        raise ValueError(f"{path}: trained with a removed option ({', '.join(removed)}); "
-                         "train into a new --out")
+    configs.refuse_removed(path, pc, REMOVED_OPTIONS)
     configs.refuse_changes(path, stored_config(prev), config)
     before = {"metric_cues": bool(pc.get("metric_cues")),
               "descriptor": pc.get("descriptor") or {"kind": "pooled"}}

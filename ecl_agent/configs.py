@@ -56,6 +56,15 @@ def changes(old, new, ignore=()) -> list[str]:
             if f.name not in ignore and getattr(old, f.name) != getattr(new, f.name)]
 
 
+def refuse_removed(path, stored: dict, removed: dict) -> None:
+    """Refuse a checkpoint whose stored settings (``stored``) used an option that is gone
+    (``removed``: option -> the only value it may still have), naming each."""
+    used = [f"{k}={stored[k]!r}" for k, v in removed.items() if k in stored and stored[k] != v]
+    if used:
+        raise ValueError(f"{path}: trained with a removed option ({', '.join(used)}); "
+                         "train into a new --out")
+
+
 def refuse_changes(path: Path, old, new, ignore=()) -> None:
     """Raise ``ValueError`` naming each setting in which the checkpoint ``path`` (trained
     with ``old``) differs from the requested ``new``, outside ``ignore``."""
