@@ -65,10 +65,11 @@ class Skills:
         ``avoid_placed`` the receptacles an object of ``cls`` was put in. Besides the
         proposals this frame grounds surely enough, the weaker ones the map vouches for
         (see :meth:`vouched`)."""
-        m = self.memory
-        cands = self.world.percept.candidates(cls, max_distance=self.config.reach,
-                                              min_prob=self.config.min_act_prob)
-        cands = cands + self.vouched(cls, {c[0] for c in cands})
+        m, cfg = self.memory, self.config
+        every = self.world.percept.candidates(
+            cls, max_distance=cfg.reach, min_prob=min(cfg.min_act_prob, cfg.vouched_act_prob))
+        cands = [c for c in every if c[1] >= cfg.min_act_prob]
+        cands = cands + self.vouched(cls, [c for c in every if c[1] < cfg.min_act_prob])
         if inside is not None:
             cands = [c for c in cands if self._point_in(c[0], inside)]
             if not cands and self.taking_back:  # the agent put it there: what lies there
@@ -77,22 +78,14 @@ class Skills:
             cands = [c for c in cands if not self._passed_over(c[0], cls, avoid_placed)]
         return cands
 
-    def vouched(self, cls: str, taken: set) -> list[tuple[int, float, float]]:
-        """Proposals in reach grounded as ``cls`` only weakly in this frame (down to the
-        config's ``vouched_act_prob``) whose point lies in a mapped instance of ``cls``:
-        the map fused many views of that spot, and one frame's grounding of a small
-        object swings from view to view. Not in ``taken``; likeliest first."""
-        cfg = self.config
-        if cfg.vouched_act_prob >= cfg.min_act_prob:
-            return []
-        weak = [c for c in self.world.percept.candidates(cls, max_distance=cfg.reach,
-                                                         min_prob=cfg.vouched_act_prob)
-                if c[0] not in taken]
+    def vouched(self, cls: str, weak: list) -> list[tuple[int, float, float]]:
+        """Of the ``weak`` candidates (grounded as ``cls`` in this frame only down to the
+        config's ``vouched_act_prob``), those whose point lies in a mapped instance of
+        ``cls``: the map fused many views of that spot, and one frame's grounding of a
+        small object swings from view to view. Likeliest first."""
         if not weak:
             return []
-        insts = [i for i in self.world.map.instances(cls, min_prob=cfg.min_instance_prob)
-                 if not self.memory.is_gone(i["centroid"][:3])
-                 and not self.memory.rejected_instance(i, cls)]
+        insts = self.live_instances(cls, self.config.min_instance_prob)
         return [c for c in weak if any(self._point_in(c[0], i["bbox"], margin=0.05)
                                        for i in insts)]
 
@@ -156,8 +149,7 @@ class Skills:
         m = self.memory
         if min_prob is None:
             min_prob = self.config.min_instance_prob
-        insts = [i for i in self.world.map.instances(cls, min_prob=min_prob)
-                 if not m.is_gone(i["centroid"][:3]) and not m.rejected_instance(i, cls)]
+        insts = self.live_instances(cls, min_prob)
         if avoid_placed:
             insts = [i for i in insts if not m.excluded(i["centroid"], cls)]
         if not insts:
@@ -165,6 +157,13 @@ class Skills:
         ref = m.where_used(cls, self.world.pose[:2])
         return min(insts, key=lambda i: math.hypot(i["centroid"][0] - ref[0],
                                                    i["centroid"][1] - ref[1]))
+
+    def live_instances(self, cls: str, min_prob: float) -> list[dict]:
+        """The mapped instances of ``cls`` at least ``min_prob`` likely that were neither
+        given up nor cover a spot where acting on ``cls`` failed."""
+        m = self.memory
+        return [i for i in self.world.map.instances(cls, min_prob=min_prob)
+                if not m.is_gone(i["centroid"][:3]) and not m.rejected_instance(i, cls)]
 
     def nearest_mapped(self, cls: str, xy, within: tuple | None = None) -> dict | None:
         """The mapped instance of ``cls`` whose centroid is nearest ``xy`` (in the plane),
