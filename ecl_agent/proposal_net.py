@@ -1,8 +1,9 @@
 """The class-agnostic proposal network: architecture, training targets and losses.
 
-A small fully-convolutional encoder-decoder looks at the RGB frame resized to
-``INPUT_SIZE`` x ``INPUT_SIZE`` and predicts, on a grid of ``GRID`` x ``GRID`` cells
-(stride 2 of the network input):
+A small fully-convolutional encoder-decoder looks at the RGB frame resized to S x S
+(S = the input size, a setting stored with each trained network; ``INPUT_SIZE`` = 128
+by default) and predicts, on a grid of G x G cells (G = S / 2, :func:`grid_of`; stride 2
+of the network input):
 
     fg       [B, 1, G, G]  logit: the cell belongs to an object (not the room shell)
     center   [B, 1, G, G]  logit: the cell is an object's centre (a heatmap peak)
@@ -25,8 +26,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-INPUT_SIZE = 128
-GRID = 64
+INPUT_SIZE = 128            # the default input side (networks trained before it was a setting)
+GRID = 64                   # the default grid: grid_of(INPUT_SIZE)
+SIZE_MULTIPLE = 16          # 4 stride-2 stages: the input side must divide into them
+MIN_INPUT_SIZE = 32
 ENCODER_WIDTHS = (16, 32, 64, 128)
 DECODER_WIDTHS = (64, 32, 16)
 CENTER_SIGMA = 1.5          # Gaussian radius of a centre peak, grid cells
@@ -36,6 +39,21 @@ HIST_BINS = 4               # per RGB channel: a 4 x 4 x 4 joint colour histogra
 GEOMETRY_DIM = 9
 RGB_MEAN = (0.485, 0.456, 0.406)
 RGB_STD = (0.229, 0.224, 0.225)
+
+
+def grid_of(input_size: int) -> int:
+    """The output grid side of a network that sees ``input_size`` x ``input_size``."""
+    return check_input_size(input_size) // 2
+
+
+def check_input_size(input_size) -> int:
+    """``input_size`` if the network can take it (an int >= 32, a multiple of 16), else
+    a ``ValueError`` naming it."""
+    if isinstance(input_size, bool) or not isinstance(input_size, int) \
+            or input_size < MIN_INPUT_SIZE or input_size % SIZE_MULTIPLE:
+        raise ValueError(f"input_size: expected an int >= {MIN_INPUT_SIZE} and a multiple "
+                         f"of {SIZE_MULTIPLE}, got {input_size!r}")
+    return input_size
 
 
 def conv_bn(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
@@ -71,7 +89,8 @@ class ProposalNet(nn.Module):
         return tuple(s[1][0].out_channels for s in self.stages) + (self.up1[0].out_channels,)
 
     def forward(self, rgb: torch.Tensor) -> dict:
-        """``rgb`` float [B, 3, S, S] in [0, 1] (S = INPUT_SIZE) -> heads and ``feats``."""
+        """``rgb`` float [B, 3, S, S] in [0, 1] (S: any multiple of 16; the heads come
+        out at S / 2) -> heads and ``feats``."""
         x = (rgb - self.mean) / self.std
         enc = []
         for stage in self.stages:
@@ -208,7 +227,8 @@ def pool_descriptors(feats: list, labels: torch.Tensor, n: int,
                      rgb_grid: torch.Tensor) -> torch.Tensor:
     """Label-free descriptors [n, descriptor_dim] of the regions 1..n of a label map.
 
-    ``feats``: the network's maps for this frame (each [C, h, w], h = GRID / 2^j);
+    ``feats``: the network's maps for this frame (each [C, h, w], h = G / 2^j, G the
+    grid of the network's input size);
     ``labels`` long [H, W] at any resolution (0 = not a proposal); ``rgb_grid`` float
     [3, G, G] in [0, 1] (the frame area-resized to the grid). Groups: masked average of
     each feature map (each L2-normalised), colour mean and std, the square root of the

@@ -145,19 +145,25 @@ def snap_to_regions(labels: np.ndarray, regions: np.ndarray,
 
 
 class ProposalModel:
-    """The trained proposal network with its inference settings."""
+    """The trained proposal network with its inference settings: ``input_size``, the
+    side the frame is resized to (the one it was trained at, unless overridden)."""
 
     def __init__(self, net: pn.ProposalNet, config: dict | None = None, encoder=None,
-                 descriptor: dict | None = None):
+                 descriptor: dict | None = None, input_size: int = pn.INPUT_SIZE):
         self.net = net.eval()
         self.config = dict(config or {})
         self.encoder = None if encoder is None else encoder.eval()
         self.descriptor = descriptor or {"kind": "pooled"}
+        self.input_size = pn.check_input_size(input_size)
+        self.grid = pn.grid_of(input_size)
 
     @classmethod
-    def load(cls, run_dir, encoder_dir=None) -> "ProposalModel":
-        """The proposal network of ``run_dir``; with ``encoder_dir``, that object encoder's
-        embedding is added to the features pooled from the network's maps."""
+    def load(cls, run_dir, encoder_dir=None, input_size: int | None = None) -> "ProposalModel":
+        """The proposal network of ``run_dir`` at the input size it was trained at (a
+        checkpoint from before that setting: 128); ``input_size`` overrides it (the
+        network is fully convolutional; features then shift, see :func:`stored_config`).
+        With ``encoder_dir``, that object encoder's embedding is added to the features
+        pooled from the network's maps."""
         ckpt = checkpoint.load(Path(run_dir) / f"{CHECKPOINT}.pt")
         net = pn.build_net()
         net.load_state_dict(ckpt["model"])
@@ -165,13 +171,14 @@ class ProposalModel:
         if encoder_dir is not None:
             from ecl_agent.object_encoder import load_encoder
             encoder = load_encoder(encoder_dir)
-        return cls(net, ckpt.get("config"), encoder, descriptor_identity(encoder_dir))
+        size = stored_config(ckpt).input_size if input_size is None else input_size
+        return cls(net, ckpt.get("config"), encoder, descriptor_identity(encoder_dir), size)
 
     @torch.no_grad()
     def _forward(self, rgb: np.ndarray) -> tuple[dict, torch.Tensor]:
-        x = net_input(rgb)
+        x = net_input(rgb, self.input_size)
         out = self.net(x)
-        rgb_grid = F.interpolate(x, size=(pn.GRID, pn.GRID), mode="area")[0]
+        rgb_grid = F.interpolate(x, size=(self.grid, self.grid), mode="area")[0]
         return out, rgb_grid
 
     @torch.no_grad()
@@ -213,7 +220,7 @@ class ProposalModel:
         remap[ids + 1] = torch.arange(1, len(ids) + 1)
         labels = remap[labels]                                  # 1..n, small ones dropped
         n = len(ids)
-        cells = pn.cell_fractions(labels, n)
+        cells = pn.cell_fractions(labels, n, self.grid)
         fg = torch.sigmoid(out["fg"][0, 0])
         fg_mean = (cells * fg).sum((1, 2)) / cells.sum((1, 2)).clamp_min(1e-6)
         pk = peaks[ids].long()
@@ -296,9 +303,12 @@ def checkpoint_key(proposals_dir, encoder_dir=None) -> list:
 # --------------------------------------------------------------------------------------
 
 def load_training_frames(data, split: str = "train", frame_stride: int = 2,
-                         max_frames: int | None = None, progress: bool = True) -> dict:
+                         max_frames: int | None = None, progress: bool = True,
+                         input_size: int = pn.INPUT_SIZE) -> dict:
     """Decode every ``frame_stride``-th frame of a split into memory: ``rgb`` uint8
-    [F, S, S, 3] (network input size) and ``instance`` int16 [F, G, G] (grid size)."""
+    [F, S, S, 3] (S = ``input_size``) and ``instance`` int16 [F, G, G] (G = S / 2). Frames
+    smaller than S are upsampled, which adds no detail: train a large input on
+    demonstrations recorded at least that large."""
     from ecl_sim.torch_dataset import Frames
     frames = Frames(data, split, masks=False)
     picks = [(t, i) for t, m in enumerate(frames.index.meta)
@@ -306,12 +316,13 @@ def load_training_frames(data, split: str = "train", frame_stride: int = 2,
     if max_frames is not None and len(picks) > max_frames:
         sel = np.linspace(0, len(picks) - 1, max_frames).round().astype(int)
         picks = [picks[j] for j in sel]
-    rgb = np.zeros((len(picks), pn.INPUT_SIZE, pn.INPUT_SIZE, 3), np.uint8)
-    inst = np.zeros((len(picks), pn.GRID, pn.GRID), np.int16)
+    grid = pn.grid_of(input_size)
+    rgb = np.zeros((len(picks), input_size, input_size, 3), np.uint8)
+    inst = np.zeros((len(picks), grid, grid), np.int16)
     for j, (t, i) in enumerate(tqdm(picks, desc="decode frames", disable=not progress)):
         f = frames.frame(t, i)
-        rgb[j] = cv2.resize(f["rgb"].numpy(), (pn.INPUT_SIZE,) * 2, interpolation=cv2.INTER_AREA)
-        inst[j] = pn.downsample_instance(f["instance"].numpy())
+        rgb[j] = cv2.resize(f["rgb"].numpy(), (input_size,) * 2, interpolation=cv2.INTER_AREA)
+        inst[j] = pn.downsample_instance(f["instance"].numpy(), grid)
     return {"rgb": rgb, "instance": inst, "trajectories": frames.trajectories}
 
 
@@ -341,15 +352,20 @@ class ProposalConfig:
     frame_stride: int = setting(2, "use every n-th frame")
     max_frames: int = setting(8000, "frames decoded into memory (evenly spread)")
     seed: int = setting(0, "random seed (batches, init)")
+    input_size: int = setting(pn.INPUT_SIZE, "network input side in pixels (a multiple of "
+                              "16; the output grid is half of it); inference uses the "
+                              "trained one")
 
     def __post_init__(self):
         for name in ("steps", "batch_size", "frame_stride", "max_frames"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: expected >= 1, got {getattr(self, name)}")
+        pn.check_input_size(self.input_size)
 
 
 def stored_config(ckpt: dict) -> ProposalConfig:
-    """The :class:`ProposalConfig` of a checkpoint (older ones: read from ``config``)."""
+    """The :class:`ProposalConfig` of a checkpoint (older ones: read from ``config``; one
+    from before ``input_size`` was a setting was trained at 128, the default)."""
     if "proposal_config" in ckpt:
         return configs.from_dict(ProposalConfig, ckpt["proposal_config"])
     old = ckpt.get("config", {})
@@ -382,7 +398,7 @@ def train_proposals(data, out, config: ProposalConfig = ProposalConfig(), *,
     opt = torch.optim.AdamW(net.parameters(), lr=c.lr, weight_decay=1e-4)
     sched = one_cycle(opt, c.lr, c.steps, pct_start=0.05)
     facts = {"data": str(data), "split": split, **asdict(c),
-             "input_size": pn.INPUT_SIZE, "grid": pn.GRID, "feature_dim": pn.FEATURE_DIM}
+             "grid": pn.grid_of(c.input_size), "feature_dim": pn.FEATURE_DIM}
     start, history = 0, []
     prev = checkpoint.latest(out, CHECKPOINT)
     if prev is not None:
@@ -392,7 +408,8 @@ def train_proposals(data, out, config: ProposalConfig = ProposalConfig(), *,
         sched.load_state_dict(prev["scheduler"])
         start, history = int(prev["step"]), list(prev.get("history", []))
     if cache is None and start < c.steps:
-        cache = load_training_frames(data, split, c.frame_stride, c.max_frames, progress)
+        cache = load_training_frames(data, split, c.frame_stride, c.max_frames, progress,
+                                     c.input_size)
     t0 = time.time()
     net.train()
     bar = tqdm(range(start, c.steps), desc="proposals", disable=not progress,
