@@ -81,7 +81,7 @@ class Tally:
     # per proposal: (grounded class, its probability, class of the instance it covers
     # with IoU >= 0.5 or None): the precision of each grounded class
     groundings: list = field(default_factory=list)
-    # per AREA_BINS name: [instances, correct] over every visible instance
+    # per AREA_BINS name: [instances, correct, proposed] over every visible instance
     by_area: dict = field(default_factory=dict)
 
     def add(self, gt: str, pred: str | None, prob: float | None = None):
@@ -136,26 +136,37 @@ def area_bin(share: float) -> str:
 def score_areas(tally: Tally, gt_masks: np.ndarray, gt_classes: list[str],
                 prop_masks: np.ndarray, prop_classes: list[str]) -> None:
     """Add one frame's instances (``gt_masks``: every visible one, no minimum area) to
-    ``tally.by_area``: each is correct when its best-IoU proposal reaches IoU >= 0.5 and
-    is grounded to its class."""
+    ``tally.by_area``: each is proposed when its best-IoU proposal reaches IoU >= 0.5,
+    and correct when that proposal is also grounded to its class."""
     if not len(gt_classes):
         return
     shares = gt_masks.reshape(len(gt_masks), -1).mean(1)
     iou = iou_matrix(gt_masks, prop_masks) if len(prop_classes) else None
     for g, cls in enumerate(gt_classes):
-        row = tally.by_area.setdefault(area_bin(float(shares[g])), [0, 0])
+        row = tally.by_area.setdefault(area_bin(float(shares[g])), [0, 0, 0])
         row[0] += 1
         if iou is not None:
             j = int(iou[g].argmax())
             row[1] += int(iou[g, j] >= IOU and prop_classes[j] == cls)
+            row[2] += int(iou[g, j] >= IOU)
 
 
 def accuracy_by_area(tally: Tally) -> dict:
     """``{bin: {"acc", "n"}}`` for every :data:`AREA_BINS` bin (acc None when empty)."""
     out = {}
     for name in AREA_BINS:
-        n, ok = tally.by_area.get(name, (0, 0))
+        n, ok = tally.by_area.get(name, (0, 0, 0))[:2]
         out[name] = {"acc": _acc(ok, n), "n": n}
+    return out
+
+
+def recall_by_area(tally: Tally) -> dict:
+    """``{bin: {"recall", "n"}}``: the share of every visible instance of each
+    :data:`AREA_BINS` bin that some proposal covers with IoU >= 0.5 (None when empty)."""
+    out = {}
+    for name in AREA_BINS:
+        n, _, hit = tally.by_area.get(name, (0, 0, 0))
+        out[name] = {"recall": _acc(hit, n), "n": n}
     return out
 
 
@@ -227,6 +238,7 @@ def summarize(tally: Tally, learnable=None) -> dict:
         out[f"trials{name}"] = n
     out["frames"] = tally.frames
     out["grounding_acc_by_area"] = accuracy_by_area(tally)
+    out["proposal_recall_by_area"] = recall_by_area(tally)
     out["calibration"] = calibration(tally.confidence)
     out["precision"] = precision(tally.groundings,
                                  None if learnable is None else set(learnable))
@@ -281,11 +293,12 @@ def markdown_tables(summary: dict, title: str = "Grounding accuracy") -> str:
     return "\n".join(lines)
 
 
-def area_text(by_area: dict) -> str:
-    """``"<0.5%: 12.0 % of 300 | ..."`` of a ``grounding_acc_by_area`` dict."""
+def area_text(by_area: dict, key: str = "acc") -> str:
+    """``"<0.5%: 12.0 % of 300 | ..."`` of a ``grounding_acc_by_area`` dict (``key``
+    "recall": of a ``proposal_recall_by_area`` one)."""
     def pct(v):
         return "-" if v is None else f"{100 * v:.1f} %"
-    return " | ".join(f"{b}: {pct(r['acc'])} of {r['n']}" for b, r in by_area.items())
+    return " | ".join(f"{b}: {pct(r[key])} of {r['n']}" for b, r in by_area.items())
 
 
 def confusion_array(tally: Tally) -> tuple[np.ndarray, list[str], list[str]]:

@@ -6,7 +6,9 @@
 ``--models`` holds ``proposals/``, ``concepts/`` and ``depth/`` run directories; a missing
 one leaves its metrics null with a note. ``grounding_acc`` counts instances of at least
 0.5 % of the image; ``grounding_acc_by_area`` scores every visible instance in bins of
-its image share (``{bin: {"acc", "n"}}``; the text output prints them as a line).
+its image share (``{bin: {"acc", "n"}}``; the text output prints them as a line), and
+``proposal_recall_by_area`` the share of them some proposal covers with IoU >= 0.5
+(``{bin: {"recall", "n"}}``).
 Writes ``perception.json``, ``grounding.md`` (per-class tables, small / large objects)
 and ``confusion_{predicted,oracle}.png`` to ``--out`` (default:
 ``<models>/perception_eval``).
@@ -19,7 +21,7 @@ import json
 import sys
 from pathlib import Path
 
-AREA_KEYS = ("grounding_acc_by_area", "oracle_grounding_acc_by_area")
+AREA_KEYS = ("grounding_acc_by_area", "oracle_grounding_acc_by_area", "proposal_recall_by_area")
 DEPTH_KEYS = ("depth_absrel", "depth_rmse", "depth_delta1", "sigma_error_spearman", "sigma_source",
               "sigma_error_spearman_by_source")
 
@@ -78,6 +80,7 @@ def grounding_metrics(models: Path, args, out: Path, notes: list) -> dict:
                                                    "grounding_acc_large")})
     metrics["grounding_acc_by_area"] = pred["grounding_acc_by_area"]
     metrics["oracle_grounding_acc_by_area"] = orc["grounding_acc_by_area"]
+    metrics["proposal_recall_by_area"] = pred["proposal_recall_by_area"]
     if learnable is not None:
         metrics["grounding_acc_learnable"] = pred["grounding_acc_learnable"]
         metrics["oracle_grounding_acc_learnable"] = orc["grounding_acc_learnable"]
@@ -153,7 +156,7 @@ def print_by_area(result: dict) -> None:
     from ecl_agent.grounding_eval import area_text
     for key in AREA_KEYS:
         if result.get(key):
-            print(f"{key}: {area_text(result[key])}")
+            print(f"{key}: {area_text(result[key], 'recall' if 'recall' in key else 'acc')}")
 
 
 def _fmt(v) -> str:
