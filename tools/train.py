@@ -38,7 +38,8 @@ BUDGETS = {"demo": DEMO_STEPS, "paper": PAPER_STEPS}
 
 def _modules() -> dict:
     """name -> (help, add_arguments, run) of every trainable module."""
-    from tools import parse_cmd, train_bc, train_depth, train_encoder, train_perception
+    from tools import (parse_cmd, train_bc, train_depth, train_encoder, train_perception,
+                       train_search_policy)
     return {
         "depth": ("monocular depth with uncertainty (self-supervised; --supervised for the "
                   "depth-label variant)", train_depth.add_arguments, train_depth.run),
@@ -55,6 +56,8 @@ def _modules() -> dict:
                   run_prior),
         "bc": ("the behaviour-cloning baseline (E.T.-style) into OUT/bc_<arch>",
                train_bc.add_arguments, train_bc.run),
+        "search-policy": ("the learned search policy (ground-truth maps of train scenes)",
+                          train_search_policy.add_arguments, train_search_policy.run),
     }
 
 
