@@ -151,7 +151,11 @@ class ECLAgent:
         nearest frontier away from the goals already ``visited``."""
         explored = self.map.explored()
         if self.prior is not None:
-            goal = self.prior.sample(cls, self.map.grid, explored, self.map.obstacle(), rng)
+            # a learned search policy also reads the map's classes
+            extra = {"semantic": self.map.semantic()} if getattr(self.prior, "reads_map",
+                                                                 False) else {}
+            goal = self.prior.sample(cls, self.map.grid, explored, self.map.obstacle(), rng,
+                                     **extra)
             if goal is not None and all(np.hypot(goal[0] - v[0], goal[1] - v[1]) > 0.75
                                         for v in visited):
                 return goal
