@@ -13,7 +13,7 @@ from __future__ import annotations
 from pathlib import Path
 
 AGENTS: tuple[str, ...] = ("ecl", "ecl-depth", "ecl-paper-recipe", "ecl-oracle", "expert",
-                           "noop", "random", "bc-et")
+                           "noop", "random", "bc-et", "ecl-depth-policy", "ecl-oracle-policy")
 NO_MODELS: tuple[str, ...] = ("expert", "noop", "random")  # agents that load nothing
 DEPTH_DIR = {"ecl": "depth", "ecl-depth": "depth_supervised", "ecl-paper-recipe": "depth"}
 # ecl and ecl-depth: the propagated recipe (instance-id tracking, instance-mask
@@ -22,6 +22,10 @@ CONCEPTS_DIR = {"ecl": "concepts", "ecl-depth": "concepts", "ecl-paper-recipe": 
 ENCODER_DIR = "encoder"  # the object encoder, when the concepts were trained on its features
 # the end-to-end baselines (ecl_baselines.bc, `ecl train bc --out MODELS`): one directory each
 BC_DIRS = {"bc-et": "bc_et"}
+# twins that search with the learned policy (MODELS/search_policy, `ecl train search-policy`)
+# instead of the averaged-map prior; everything else is their base agent's
+POLICY_TWINS = {"ecl-depth-policy": "ecl-depth", "ecl-oracle-policy": "ecl-oracle"}
+POLICY_DIR = "search_policy"
 
 
 def _need(models: Path, sub: str) -> Path:
@@ -44,6 +48,19 @@ def load_prior(models: Path):
     from ecl_agent.search_prior import PRIOR_FILE, SearchPrior
     path = Path(models) / "prior"
     return SearchPrior.load(path) if (path / PRIOR_FILE).exists() else None
+
+
+def load_search_policy(models: Path):
+    from ecl_agent.search_policy import SearchPolicy
+    return SearchPolicy.load(Path(models) / POLICY_DIR)
+
+
+def _need_policy(models: Path) -> Path:
+    path = Path(models) / POLICY_DIR
+    if not path.is_dir():
+        raise FileNotFoundError(f"{path}: missing; train it with `ecl train search-policy "
+                                f"--out {path}`")
+    return path
 
 
 def load_containers(models: Path):
@@ -86,6 +103,9 @@ def require_models(name: str, models: str | Path | None) -> None:
     if name in BC_DIRS:
         _need_bc(Path(models), name)
         return
+    if name in POLICY_TWINS:
+        _need_policy(Path(models))
+        name = POLICY_TWINS[name]
     _need(Path(models), "parser")
     if name != "ecl-oracle":
         for sub in (DEPTH_DIR[name], "proposals", CONCEPTS_DIR[name]):
@@ -99,6 +119,8 @@ def model_dirs(name: str, models: str | Path | None) -> dict[str, Path]:
         return {}
     if name in BC_DIRS:
         return {BC_DIRS[name]: Path(models) / BC_DIRS[name]}
+    if name in POLICY_TWINS:
+        return {**model_dirs(POLICY_TWINS[name], models), POLICY_DIR: Path(models) / POLICY_DIR}
     subs = ["parser"] + ([] if name == "ecl-oracle" else [DEPTH_DIR[name], "proposals",
                                                          CONCEPTS_DIR[name]])
     optional = ["prior"] if name == "ecl-oracle" else [ENCODER_DIR, "prior"]
@@ -122,10 +144,12 @@ def make_agent(name: str, models: str | Path | None = None, fusion: str = "bayes
     from ecl_agent.parser import ParserModel
     models = Path(models)
     parser = ParserModel.load(_need(models, "parser"))
-    access = "oracle" if name == "ecl-oracle" else "sensors"
-    perception = load_perception(name, models)
+    base = POLICY_TWINS.get(name, name)
+    access = "oracle" if base == "ecl-oracle" else "sensors"
+    perception = load_perception(base, models)
+    prior = load_search_policy(models) if name in POLICY_TWINS else load_prior(models)
     return ECLAgent(parser, perception, access=access,
-                    prior=load_prior(models), fusion=fusion, name=name,
+                    prior=prior, fusion=fusion, name=name,
                     containers=load_containers(models), floor_ratio=floor_ratio(perception))
 
 
