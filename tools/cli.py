@@ -291,6 +291,10 @@ def _add_learning_commands(sub, bench) -> None:
                                               brief=not a.json))
     add_command(sub, "evaluate", "closed-loop evaluation of an agent on splits",
                 evaluate_cmd.add_arguments, func=evaluate_cmd.run)
+    from tools import evaluate_reasoning
+    add_command(sub, "evaluate-reasoning", "exist / count questions answered on fixed "
+                "exploration frames (ecl, ecl-oracle, video, random)",
+                evaluate_reasoning.add_arguments, func=evaluate_reasoning.run)
     add_command(sub, "diagnose", "why episodes failed (funnel: seen, proposed, grounded, "
                 "mapped, reached, acted)", diagnose.add_arguments)
     add_command(bench, "parser", "parser latency, single and batched",

@@ -40,6 +40,7 @@ def _modules() -> dict:
     """name -> (help, add_arguments, run) of every trainable module."""
     from tools import (parse_cmd, train_bc, train_depth, train_encoder, train_perception,
                        train_search_policy)
+    from tools import train_video
     return {
         "depth": ("monocular depth with uncertainty (self-supervised; --supervised for the "
                   "depth-label variant)", train_depth.add_arguments, train_depth.run),
@@ -58,6 +59,8 @@ def _modules() -> dict:
                train_bc.add_arguments, train_bc.run),
         "search-policy": ("the learned search policy (ground-truth maps of train scenes)",
                           train_search_policy.add_arguments, train_search_policy.run),
+        "video": ("the supervised video QA baseline (concept reasoning) into OUT/video",
+                  train_video.add_arguments, train_video.run),
     }
 
 
