@@ -1,11 +1,11 @@
 """``ecl train video``: the supervised video QA baseline (C3D-style) of the concept
-reasoning benchmark. Every flag but ``--out``, ``--frames``, ``--threads`` and
+reasoning benchmark. Every flag but ``--out``, ``--cache``, ``--threads`` and
 ``--no-progress`` is a field of :class:`ecl_baselines.video.config.VideoConfig`, with
 its default stated there once.
 
-    ecl train video --out runs/models [--frames runs/reason/frames] [--steps 1500]
+    ecl train video --out runs/models [--cache runs/reason/frames] [--steps 1500]
 
-It records the train scenes' fixed explorations (once, under ``--frames``), asks the
+It records the train scenes' fixed explorations (once, under ``--cache``), asks the
 simulator's questions of them, and writes ``OUT/video/video.pt`` (rerunning resumes),
 where ``ecl evaluate-reasoning --models OUT`` finds it. Supervised: it learns from the
 simulator's answers.
@@ -28,7 +28,7 @@ def model_dir(models: str | Path) -> Path:
 def add_arguments(p) -> None:
     p.add_argument("--out", required=True, help="models directory (the model goes to "
                    "OUT/video; resumes)")
-    p.add_argument("--frames", default=DEFAULT_FRAMES,
+    p.add_argument("--cache", default=DEFAULT_FRAMES,
                    help=f"exploration cache shared with evaluate-reasoning (default "
                         f"{DEFAULT_FRAMES})")
     add_config_flags(p, VideoConfig)
@@ -41,5 +41,5 @@ def run(args) -> dict:
     import torch
     from ecl_baselines.video.train import train_video
     torch.set_num_threads(max(1, args.threads))
-    return train_video(args.frames, model_dir(args.out), config_of(VideoConfig, args),
+    return train_video(args.cache, model_dir(args.out), config_of(VideoConfig, args),
                        progress=not args.no_progress)
