@@ -326,16 +326,25 @@ def load_training_frames(data, split: str = "train", frame_stride: int = 2,
     return {"rgb": rgb, "instance": inst, "trajectories": frames.trajectories}
 
 
-def make_batch(cache: dict, idx: np.ndarray, flips: np.ndarray) -> tuple[torch.Tensor, dict]:
+def make_batch(cache: dict, idx: np.ndarray, flips: np.ndarray,
+               corners: np.ndarray | None = None, crop: int = 0) -> tuple[torch.Tensor, dict]:
     """Network input and stacked targets of frames ``idx`` (horizontally flipped where
-    ``flips``)."""
+    ``flips``). With ``crop`` > 0, each is the ``crop`` x ``crop`` window of the input
+    whose top-left grid cell is ``corners`` [B, 2] (row, column): the targets are the
+    whole frame's, cut to the window, so a centre and the offsets towards it are the
+    whole object's even where the window cuts it."""
     rgbs, tgts = [], []
-    for j, flip in zip(idx, flips):
+    for k, (j, flip) in enumerate(zip(idx, flips)):
         rgb, inst = cache["rgb"][j], cache["instance"][j]
         if flip:
             rgb, inst = rgb[:, ::-1], inst[:, ::-1]
+        t = pn.make_targets(np.ascontiguousarray(inst))
+        if crop:
+            (r, c), g = corners[k], crop // 2
+            rgb = rgb[2 * r:2 * r + crop, 2 * c:2 * c + crop]
+            t = {name: v[..., r:r + g, c:c + g] for name, v in t.items()}
         rgbs.append(np.ascontiguousarray(rgb))
-        tgts.append(pn.make_targets(np.ascontiguousarray(inst)))
+        tgts.append({name: np.ascontiguousarray(v) for name, v in t.items()})
     x = torch.from_numpy(np.stack(rgbs)).permute(0, 3, 1, 2).float().div_(255.0)
     tgt = {k: torch.from_numpy(np.stack([t[k] for t in tgts])) for k in tgts[0]}
     return x, tgt
@@ -355,12 +364,28 @@ class ProposalConfig:
     input_size: int = setting(pn.INPUT_SIZE, "network input side in pixels (a multiple of "
                               "16; the output grid is half of it); inference uses the "
                               "trained one")
+    train_crop: int = setting(0, "train on random square windows of this side (input "
+                              "pixels, a multiple of 16, below input_size) with the whole "
+                              "frame's targets: a large input at the cost of a small one; "
+                              "0 = whole frames")
 
     def __post_init__(self):
         for name in ("steps", "batch_size", "frame_stride", "max_frames"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: expected >= 1, got {getattr(self, name)}")
         pn.check_input_size(self.input_size)
+        crop = self.train_crop
+        if crop and not (isinstance(crop, int) and crop % pn.SIZE_MULTIPLE == 0
+                         and pn.MIN_INPUT_SIZE <= crop < self.input_size):
+            raise ValueError(f"train_crop: expected 0, or a multiple of {pn.SIZE_MULTIPLE} "
+                             f"from {pn.MIN_INPUT_SIZE} to below input_size "
+                             f"{self.input_size}, got {crop!r}")
+
+
+def crop_corners(rng: np.random.Generator, n: int, cache_grid: int, crop: int) -> np.ndarray:
+    """[n, 2] random top-left grid cells (row, column) of ``crop``-pixel windows in
+    frames whose grid is ``cache_grid``."""
+    return rng.integers(0, cache_grid - crop // 2 + 1, (n, 2))
 
 
 def stored_config(ckpt: dict) -> ProposalConfig:
@@ -417,7 +442,10 @@ def train_proposals(data, out, config: ProposalConfig = ProposalConfig(), *,
     for step in bar:
         rng = np.random.default_rng([c.seed, step])
         idx = rng.integers(0, len(cache["rgb"]), c.batch_size)
-        x, tgt = make_batch(cache, idx, rng.random(c.batch_size) < 0.5)
+        flips = rng.random(c.batch_size) < 0.5
+        corners = (crop_corners(rng, c.batch_size, cache["instance"].shape[-1], c.train_crop)
+                   if c.train_crop else None)
+        x, tgt = make_batch(cache, idx, flips, corners, c.train_crop)
         parts = pn.losses(net(x), tgt)
         loss = pn.total_loss(parts)
         opt.zero_grad()

@@ -104,3 +104,35 @@ def test_inference_at_another_size_gives_masks_at_the_frame_resolution(size):
         o = model.oracle(scene(h, w), np.pad(np.ones((h // 2, w // 2), np.int32),
                                              ((0, h - h // 2), (0, w - w // 2))))
         assert o.masks.shape == (1, h, w) and o.features.shape == (1, pn.FEATURE_DIM)
+
+
+def test_a_crop_keeps_the_whole_frames_targets():
+    """A training window holds the whole frame's targets, cut: an object the window cuts
+    keeps its own centre, and its offsets still point at it (in the whole grid's units,
+    as inference reads them)."""
+    from ecl_agent.proposals import make_batch
+    cache = frames(1, 64)
+    whole_x, whole = make_batch(cache, np.array([0]), np.array([False]))
+    x, cut = make_batch(cache, np.array([0]), np.array([False]), np.array([[4, 6]]), 32)
+    assert x.shape == (1, 3, 32, 32) and cut["fg"].shape == (1, 16, 16)
+    assert torch.equal(x[0], whole_x[0, :, 8:40, 12:44])
+    for k in ("fg", "center", "weight"):
+        assert torch.equal(cut[k][0], whole[k][0, 4:20, 6:22]), k
+    assert torch.equal(cut["offset"][0], whole["offset"][0, :, 4:20, 6:22])
+    for bad in (128, 40, 144):
+        with pytest.raises(ValueError, match="train_crop"):
+            ProposalConfig(input_size=128, train_crop=bad)
+
+
+def test_training_on_crops_is_deterministic_and_infers_on_whole_frames(tmp_path):
+    cache = frames(3, 64)
+    cfg = ProposalConfig(steps=3, batch_size=2, input_size=64, train_crop=32)
+    for run in ("a", "b"):
+        train_proposals(None, tmp_path / run, cfg, progress=False, cache=cache)
+    wa, wb = (checkpoint.load(tmp_path / r / "proposals.pt") for r in ("a", "b"))
+    assert wa["proposal_config"]["train_crop"] == 32
+    for k, v in wa["model"].items():
+        assert torch.equal(v, wb["model"][k]), k
+    model = ProposalModel.load(tmp_path / "a")
+    assert model.input_size == 64                        # inference sees the whole frame
+    assert model(scene(90, 90)).masks.shape[1:] == (90, 90)

@@ -146,7 +146,8 @@ def test_training_resumes_and_is_deterministic(tmp_path, monkeypatch):
         assert torch.equal(v, wb["model"][k]), k
     assert ProposalModel.load(a).config["steps"] == 4
     assert wa["proposal_config"] == {"steps": 4, "batch_size": 1, "lr": 2e-3, "frame_stride": 2,
-                                     "max_frames": 8000, "seed": 0, "input_size": 128}
+                                     "max_frames": 8000, "seed": 0, "input_size": 128,
+                                     "train_crop": 0}
 
 
 def test_training_refuses_a_checkpoint_of_other_settings(tmp_path):
