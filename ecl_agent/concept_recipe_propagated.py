@@ -6,6 +6,10 @@ then one round of self-training.
   instance of the training demonstrations (:mod:`ecl_agent.concept_instances`);
 * **labels**: views of an instance anchored by an interaction mask take its program
   word (:mod:`ecl_agent.concept_propagation`, the tracker);
+* **association** ``geometric`` (the ablation without privileged tracking): the rows
+  are the predicted proposals instead, and the views are linked into tracks by their
+  3-D points from predicted depth and odometry (:mod:`ecl_agent.concept_tracks`); the
+  rest of the recipe is the same;
 * **loss**: cross-entropy over concepts of ``-s d^2`` to the word vectors (``s``
   learned), rows drawn with probability ``count(word) ** -balance / views(instance)``
   (class balance, and no dominance by long-watched instances); one-cycle schedule;
@@ -37,6 +41,7 @@ from tqdm import tqdm
 from ecl_agent import checkpoint, configs
 from ecl_agent import concept_propagation as cp
 from ecl_agent.concept_instances import cached_instances
+from ecl_agent.concept_tracks import cached_tracks
 from ecl_agent.concept_model import CHECKPOINT, FEATURE_DIM, HIDDEN_DIM, TEMPERATURE, \
     ProjectionMLP
 from ecl_agent.concept_space import INIT_SCALE, LANGUAGE_MODEL, calibration, fit_scale, \
@@ -47,6 +52,7 @@ from ecl_agent.proposals import descriptor_identity
 from ecl_agent.schedules import one_cycle
 
 RECIPE = "propagated"
+ASSOCIATIONS = ("instance_id", "geometric")
 # what checkpoints of removed options stored (they are refused, not resumed)
 REMOVED_OPTIONS = {"variant": "words", "share_scenes": False, "openings": True,
                    "holdout_scenes": True}
@@ -71,6 +77,11 @@ class PropagatedConfig:
     self_train_threshold: float = setting(0.9, "mean probability over an instance's views "
                                                "for a pseudo-word")
     seed: int = setting(0, "random seed (initialisation, batches, dropout)")
+    association: str = setting("instance_id", "how the views of one object are linked "
+                               "across frames: instance_id (ground-truth masks along the "
+                               "simulator's instance ids, a perfect tracker) or geometric "
+                               "(predicted proposals linked by their 3-D points from "
+                               "predicted depth and odometry; no ids, no ground-truth masks)")
     language_model: str = setting(LANGUAGE_MODEL, "encoder of the word embeddings "
                                                   "(e.g. bert-base-uncased)")
 
@@ -80,6 +91,9 @@ class PropagatedConfig:
                 raise ValueError(f"{name}: expected >= 1, got {getattr(self, name)}")
         if self.self_train < 0:
             raise ValueError(f"self_train: expected >= 0, got {self.self_train}")
+        if self.association not in ASSOCIATIONS:
+            raise ValueError(f"association: expected one of {', '.join(ASSOCIATIONS)}, "
+                             f"got {self.association!r}")
         if not 0 <= self.holdout < 1:
             raise ValueError(f"holdout: expected in [0, 1), got {self.holdout}")
 
@@ -121,7 +135,10 @@ def read_demonstrations(data, split: str, config: PropagatedConfig, proposals_di
                         encoder_dir=None, depth_dir=None, progress: bool = True
                         ) -> Demonstrations:
     """The :class:`Demonstrations` of ``data/split`` (features cached beside the
-    proposal network)."""
+    proposal network), linked by the config's ``association``."""
+    if config.association == "geometric":
+        return tracked_demonstrations(data, split, config, proposals_dir, encoder_dir,
+                                      depth_dir, progress)
     cache = cached_instances(data, split, proposals_dir, config.stride, progress,
                              depth_dir=depth_dir, encoder_dir=encoder_dir)
     dirs = list(cache["dirs"])
@@ -130,6 +147,17 @@ def read_demonstrations(data, split: str, config: PropagatedConfig, proposals_di
     return Demonstrations(cache, anchors, [cp.scene_of(d) for d in dirs],
                           {t: cp.opened_instances(d) for t, d in enumerate(dirs)},
                           cp.openable_words(data, split, vocabulary()))
+
+
+def tracked_demonstrations(data, split: str, config: PropagatedConfig, proposals_dir,
+                           encoder_dir, depth_dir, progress: bool) -> Demonstrations:
+    """The :class:`Demonstrations` of the geometric tracker (:mod:`ecl_agent.
+    concept_tracks`): predicted proposals, tracks for instances."""
+    cache = cached_tracks(data, split, proposals_dir, depth_dir, config.stride, progress,
+                          encoder_dir=encoder_dir)
+    dirs = list(cache["dirs"])
+    return Demonstrations(cache, dict(cache["anchors"]), [cp.scene_of(d) for d in dirs],
+                          dict(cache["opened"]), cp.openable_words(data, split, vocabulary()))
 
 
 def label_rows(demos: Demonstrations, config: PropagatedConfig, classes: list[str]) -> Rows:
@@ -274,7 +302,8 @@ def run_facts(config: PropagatedConfig, data, split: str, proposals_dir, depth_d
     """The checkpoint's ``config``: the settings plus what inference and reports read."""
     c = asdict(config)
     return {"recipe": RECIPE, "recipe_config": c, **c, "steps": config.total_steps,
-            "base_steps": config.steps, "variant": "words", "proposals": "oracle",
+            "base_steps": config.steps, "variant": "words",
+            "proposals": "predicted" if config.association == "geometric" else "oracle",
             "objective": "ce", "temperature": TEMPERATURE, "data": str(data), "split": split,
             "proposals_dir": str(proposals_dir), "openings": True, "share_scenes": False,
             "holdout_scenes": True, **inputs,
