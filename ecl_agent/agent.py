@@ -9,6 +9,9 @@ the next action. The variants differ only in their parts:
 * ``ecl-depth`` -- depth trained with depth labels, concepts still self-supervised;
 * ``ecl-paper-recipe`` -- as ``ecl``, with concepts from the paper's recipe (frame-level
   matching of program words to predicted proposals; no instance-id tracking);
+* ``ecl-geometric`` -- as ``ecl``, with concepts from the propagated recipe on predicted
+  proposals tracked across frames by their 3-D points (no instance ids, no ground-truth
+  masks at training);
 * ``ecl-oracle`` -- ground-truth depth and segmentation (``access="oracle"``).
 """
 

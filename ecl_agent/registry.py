@@ -4,7 +4,8 @@ A models directory holds one sub-directory per trained module, as ``ecl train al
 writes it: ``parser/``, ``depth/`` (self-supervised), ``depth_supervised/``,
 ``proposals/``, ``encoder/`` (the object encoder, when the concepts were trained on its
 features), ``concepts/`` (the propagated recipe), ``concepts_paper/`` (the paper's
-recipe, for ``ecl-paper-recipe``) and ``prior/`` (the semantic search prior and the
+recipe, for ``ecl-paper-recipe``), ``concepts_geometric/`` (the propagated recipe with
+the geometric tracker, for ``ecl-geometric``) and ``prior/`` (the semantic search prior and the
 container prior).
 """
 
@@ -12,13 +13,17 @@ from __future__ import annotations
 
 from pathlib import Path
 
-AGENTS: tuple[str, ...] = ("ecl", "ecl-depth", "ecl-paper-recipe", "ecl-oracle", "expert",
+AGENTS: tuple[str, ...] = ("ecl", "ecl-depth", "ecl-paper-recipe", "ecl-geometric",
+                           "ecl-oracle", "expert",
                            "noop", "random", "bc-et", "ecl-depth-policy", "ecl-oracle-policy")
 NO_MODELS: tuple[str, ...] = ("expert", "noop", "random")  # agents that load nothing
-DEPTH_DIR = {"ecl": "depth", "ecl-depth": "depth_supervised", "ecl-paper-recipe": "depth"}
+DEPTH_DIR = {"ecl": "depth", "ecl-depth": "depth_supervised", "ecl-paper-recipe": "depth",
+             "ecl-geometric": "depth"}
 # ecl and ecl-depth: the propagated recipe (instance-id tracking, instance-mask
-# features); ecl-paper-recipe: the paper's frame-level matching on predicted proposals
-CONCEPTS_DIR = {"ecl": "concepts", "ecl-depth": "concepts", "ecl-paper-recipe": "concepts_paper"}
+# features); ecl-paper-recipe: the paper's frame-level matching on predicted proposals;
+# ecl-geometric: the propagated recipe on predicted proposals tracked by 3-D point
+CONCEPTS_DIR = {"ecl": "concepts", "ecl-depth": "concepts", "ecl-paper-recipe": "concepts_paper",
+                "ecl-geometric": "concepts_geometric"}
 ENCODER_DIR = "encoder"  # the object encoder, when the concepts were trained on its features
 # the end-to-end baselines (ecl_baselines.bc, `ecl train bc --out MODELS`): one directory each
 BC_DIRS = {"bc-et": "bc_et"}

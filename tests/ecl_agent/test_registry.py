@@ -54,3 +54,16 @@ def test_the_paper_recipe_agent_loads_its_own_concepts_and_the_encoder_is_cited(
     assert set(model_dirs("ecl", tmp_path)) == {"parser", "depth", "proposals", "concepts",
                                                "encoder"}
     assert set(model_dirs("ecl-oracle", tmp_path)) == {"parser"}
+
+
+def test_the_geometric_tracker_agent_loads_its_own_concepts(tmp_path):
+    """ecl-geometric reads concepts_geometric/ (the propagated recipe on tracked predicted
+    proposals) and the self-supervised depth, and says what is missing by name."""
+    from ecl_agent.registry import model_dirs
+    for sub in ("parser", "depth", "proposals", "concepts"):
+        (tmp_path / sub).mkdir()
+    with pytest.raises(FileNotFoundError, match="concepts_geometric: missing"):
+        require_models("ecl-geometric", tmp_path)
+    (tmp_path / "concepts_geometric").mkdir()
+    assert set(model_dirs("ecl-geometric", tmp_path)) == {
+        "parser", "depth", "proposals", "concepts_geometric"}
