@@ -5,7 +5,7 @@ Table 3) for several answerers on the same fixed exploration frames.
     ecl evaluate-reasoning --models M --split valid_unseen --questions 40 --out D --json
 
 Questions: :func:`ecl_sim.questions.first_questions`; frames: one fixed exploration per
-scene (:mod:`ecl_sim.exploration`), cached under ``--frames`` (default ``D/frames``).
+scene (:mod:`ecl_sim.exploration`), cached under ``--cache`` (default ``D/frames``).
 Answerers (``--agent``, repeatable; default all):
 
 * ``ecl``: the map of the models' learned perception (:mod:`ecl_agent.reasoning`);
@@ -45,7 +45,8 @@ def add_arguments(p) -> None:
     p.add_argument("--out", required=True, help="results directory")
     p.add_argument("--agent", action="append", choices=list(AGENTS),
                    help=f"answerer (repeatable; default: {', '.join(AGENTS)})")
-    p.add_argument("--frames", default=None, help="exploration cache (default OUT/frames)")
+    p.add_argument("--cache", "--frames", dest="cache", default=None,
+                   help="exploration cache (default OUT/frames; ecl train video's --cache)")
     p.add_argument("--steps", type=int, default=STEPS, help="exploration actions per scene")
     p.add_argument("--size", type=int, default=SIZE, help="camera width = height")
     p.add_argument("--calibrate", action="store_true", help="choose the map answerers' "
@@ -240,7 +241,7 @@ def run(args) -> dict:
     agents = _agents(args)
     questions = first_questions(args.split, args.questions)
     scenes = list(dict.fromkeys(q.scene_id for q in questions))
-    root = Path(args.frames) if args.frames else out / "frames"
+    root = Path(args.cache) if args.cache else out / "frames"
     _say(args, f"{len(questions)} questions in {len(scenes)} scenes of {args.split}; "
                f"exploration frames in {root}")
     paths = ex.ensure(root, args.split, scenes, steps=args.steps, size=args.size,

@@ -14,14 +14,14 @@ def _field(default, help: str, **metadata):
 class VideoConfig:
     """Every setting of the video QA model and of its training."""
 
-    image_size: int = _field(64, "frames are resized to this side, pixels (the CNN input)")
-    frames: int = _field(24, "frames per exploration, evenly spaced (the model's clip)")
+    image_size: int = _field(32, "frames are resized to this side, pixels (the CNN input)")
+    frames: int = _field(16, "frames per exploration, evenly spaced (the model's clip)")
     widths: tuple = _field((16, 32, 64, 128), "CNN channels of the four stride-2 stages")
     hidden: int = _field(256, "width of the fused video + question features")
     dropout: float = _field(0.2, "dropout before the heads")
     scenes: int = _field(120, "train scenes used (the split's first N)")
     variants: int = _field(2, "phrasings of each training question")
-    steps: int = _field(1500, "optimisation steps")
+    steps: int = _field(1200, "optimisation steps")
     batch: int = _field(16, "questions per step")
     lr: float = _field(1e-3, "AdamW peak learning rate (warm-up, then cosine)")
     weight_decay: float = _field(0.01, "AdamW weight decay")

@@ -87,8 +87,10 @@ def _lr(config: VideoConfig, step: int) -> float:
 
 
 def fit(data: dict, out_dir, config: VideoConfig, encoder_name: str,
-        progress: bool = True) -> dict:
-    """Train (or resume) on ``data`` (:func:`training_set`'s form) into ``out_dir``."""
+        progress: bool = True, until: int | None = None) -> dict:
+    """Train (or resume) on ``data`` (:func:`training_set`'s form) into ``out_dir``;
+    ``until``: stop (with a checkpoint) after that step, as a kill after a checkpoint
+    would (the learning-rate schedule is always ``config.steps`` long)."""
     torch.manual_seed(config.seed)
     model = VideoQA(config, question_dim=int(data["question"].shape[1]))
     opt = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
@@ -111,14 +113,16 @@ def fit(data: dict, out_dir, config: VideoConfig, encoder_name: str,
                                   "losses": losses, "encoder": encoder_name,
                                   "question_dim": int(data["question"].shape[1])})
     model.train()
-    while step < config.steps:
+    last = config.steps if until is None else min(config.steps, int(until))
+    while step < last:
+        torch.manual_seed(config.seed * 1_000_003 + step)  # dropout: seeded per step
         for g in opt.param_groups:
             g["lr"] = _lr(config, step)
         loss = loss_of(model, *_batch(data, groups, config, step))
         opt.zero_grad()
         loss.backward()
         opt.step()
-        window.append(float(loss))
+        window.append(float(loss.detach()))
         step += 1
         if len(window) == LOSS_WINDOW or step == config.steps:
             losses.append(round(sum(window) / len(window), 5))
@@ -126,7 +130,7 @@ def fit(data: dict, out_dir, config: VideoConfig, encoder_name: str,
             if progress:
                 print(f"video step {step}/{config.steps} loss {losses[-1]:.4f} "
                       f"({time.time() - t0:.0f} s)", flush=True)
-        if step % config.checkpoint_every == 0 or step == config.steps:
+        if step % config.checkpoint_every == 0 or step == last:
             save()
     if not checkpoint.checkpoint_path(out_dir).is_file():
         save()

@@ -1,0 +1,67 @@
+"""``ecl evaluate-reasoning`` end to end on a tiny budget: JSON lines, resumable records,
+calibration on a valid split only, and the video answerer skipped without a model."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from tools.cli import main
+
+TINY = ["evaluate-reasoning", "--split", "valid_seen", "--questions", "4", "--steps", "8", "--size", "48",
+        "--agent", "random", "--agent", "ecl-oracle", "--no-progress", "--json"]
+
+
+def lines(capsys) -> list[dict]:
+    return [json.loads(s) for s in capsys.readouterr().out.splitlines() if s.startswith("{")]
+
+
+@pytest.fixture(scope="module")
+def first_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("reasoning")
+    return out
+
+
+def test_one_json_line_per_agent_with_the_figures(first_run, capsys):
+    assert main(TINY + ["--out", str(first_run), "--calibrate"]) == 0
+    got = {r["agent"]: r for r in lines(capsys)}
+    assert set(got) == {"random", "ecl-oracle"}
+    for r in got.values():
+        assert r["split"] == "valid_seen" and r["n_exist"] == 2 and r["n_count"] == 2
+        assert 0.0 <= r["exist_acc"] <= 1.0 and 0.0 <= r["count_acc"] <= 1.0
+    assert got["ecl-oracle"]["thresholds"]["source"].startswith("valid_seen")
+    stored = json.loads((first_run / "calibration.json").read_text())
+    assert "ecl-oracle" in stored and "grid" in stored["ecl-oracle"]
+    assert len(list((first_run / "ecl-oracle" / "valid_seen").glob("*.json"))) == 4
+
+
+def test_a_rerun_reuses_the_records_and_frames(first_run, capsys):
+    rec = first_run / "ecl-oracle" / "valid_seen" / "0000.json"
+    frames = sorted((first_run / "frames" / "valid_seen").glob("*.npz"))
+    stamps = [p.stat().st_mtime_ns for p in [rec, *frames]]
+    assert main(TINY + ["--out", str(first_run)]) == 0
+    assert [p.stat().st_mtime_ns for p in [rec, *frames]] == stamps
+    assert {r["agent"] for r in lines(capsys)} == {"random", "ecl-oracle"}
+
+
+def test_records_of_another_run_are_refused_naming_the_file(first_run, capsys):
+    assert main(TINY + ["--steps", "9", "--out", str(first_run)]) == 2
+    assert "0000.json" in capsys.readouterr().err
+
+
+def test_calibrating_on_a_test_split_is_refused(tmp_path, capsys):
+    argv = ["--split", "test_seen", "--questions", "2", "--agent", "random", "--calibrate",
+            "--out", str(tmp_path), "--no-progress"]
+    assert main(["evaluate-reasoning", *argv]) == 2
+    assert "valid split" in capsys.readouterr().err
+
+
+def test_video_is_skipped_with_a_message_without_a_model(tmp_path, capsys):
+    argv = ["--split", "valid_seen", "--questions", "2", "--steps", "4", "--size", "32",
+            "--agent", "video", "--agent", "random", "--models", str(tmp_path / "none"),
+            "--out", str(tmp_path), "--no-progress", "--json"]
+    assert main(["evaluate-reasoning", *argv]) == 0
+    out = capsys.readouterr()
+    assert "skipping video" in out.err and "ecl train video" in out.err
+    assert [json.loads(s)["agent"] for s in out.out.splitlines()] == ["random"]
