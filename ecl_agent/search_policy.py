@@ -165,11 +165,13 @@ class SearchPolicy:
     @torch.no_grad()
     def probabilities(self, maps: np.ndarray, cls: str) -> np.ndarray:
         """float32 [n, n]: the policy's distribution for ``cls`` over the window's cells
-        that ``maps`` (:meth:`map_inputs`) shows unexplored."""
+        that ``maps`` (:meth:`map_inputs`) shows unexplored (all zeros when none is)."""
         if cls not in CLASS_INDEX:
             raise ValueError(f"search policy: unknown class {cls!r}")
         x = torch.from_numpy(np.ascontiguousarray(maps))[None]
         valid = x[:, -2] < 0.5
+        if not valid.any():  # the map has looked everywhere: nothing left to suggest
+            return np.zeros(maps.shape[1:], np.float32)
         logits = self.net(x, torch.tensor([CLASS_INDEX[cls]]))
         return masked_log_softmax(logits, valid).exp()[0].numpy()
 

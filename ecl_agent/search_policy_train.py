@@ -22,10 +22,12 @@ from ecl_agent.search_policy import (POLICY_FILE, SearchPolicyConfig, build_net,
 from ecl_agent.search_policy_data import SceneTruth, make_example, scene_truth
 
 
-def scene_truths(split: str, config: SearchPolicyConfig, limit: int = 0) -> list[SceneTruth]:
-    """Ground truth of ``split``'s scenes (the first ``limit``; 0: all)."""
+def scene_truths(split: str, config: SearchPolicyConfig, limit: int = 0,
+                 only: tuple[str, ...] = ()) -> list[SceneTruth]:
+    """Ground truth of ``split``'s scenes (the first ``limit``; 0: all), or of the
+    scenes ``only`` names."""
     from ecl_sim.splits import list_scenes, load_scene
-    ids = list_scenes(split)
+    ids = list(only) or list_scenes(split)
     ids = ids[:limit] if limit else ids
     if not ids:
         raise ValueError(f"split {split!r} has no scenes")
@@ -73,8 +75,9 @@ def held_out(net, batches: list[dict]) -> dict[str, float]:
 
 def train_search_policy(out: str | Path, config: SearchPolicyConfig, progress: bool = True,
                         train_split: str = "train", eval_split: str | None = "valid_unseen",
-                        eval_batches: int = 4) -> dict:
-    """Train (or resume) ``out/search_policy.pt``; returns a summary."""
+                        eval_batches: int = 4, scenes: tuple[str, ...] = ()) -> dict:
+    """Train (or resume) ``out/search_policy.pt`` on ``train_split`` (or the scene ids
+    ``scenes``); returns a summary."""
     out = Path(out)
     path = out / POLICY_FILE
     torch.manual_seed(config.seed)
@@ -86,7 +89,7 @@ def train_search_policy(out: str | Path, config: SearchPolicyConfig, progress: b
         net.load_state_dict(payload["model"])
         optimizer.load_state_dict(payload["optimizer"])
         step, history = int(payload["step"]), list(payload.get("history", []))
-    truths = scene_truths(train_split, config, config.scenes)
+    truths = scene_truths(train_split, config, config.scenes, scenes)
     bar = None
     if progress and step < config.steps:
         from tqdm import tqdm
