@@ -137,7 +137,8 @@ def scene_truth(spec: SceneSpec, window: Window = Window()) -> SceneTruth:
 
 
 # --- partial maps --------------------------------------------------------------------------
-def _visible(truth: SceneTruth, at: np.ndarray, heading: float | None, reach: float) -> np.ndarray:
+def _visible(truth: SceneTruth, at: np.ndarray, heading: float | None,
+             reach: float) -> np.ndarray:
     """bool [n, n]: cells seen from ``at`` (metres) looking along ``heading`` (radians;
     None for a full turn) out to ``reach`` metres; sight lines stop at the walls."""
     w = truth.window
