@@ -166,7 +166,8 @@ def _visible(truth: SceneTruth, at: np.ndarray, heading: float | None,
     return out
 
 
-def _walk(truth: SceneTruth, rng: np.random.Generator, stops: int) -> list[tuple[np.ndarray, float]]:
+def _walk(truth: SceneTruth, rng: np.random.Generator,
+          stops: int) -> list[tuple[np.ndarray, float]]:
     """``stops`` (position m, heading rad) along a random walk over free cells."""
     free = truth.inside & ~truth.obstacle
     i, j = truth.start_cell
