@@ -164,3 +164,18 @@ def test_an_oracle_agent_with_the_policy_completes_an_episode(tmp_path):
     finally:
         env.close()
     assert rec["success"], rec["agent_events"]
+
+
+def test_offline_scoring_tells_a_goal_at_the_instance_from_a_uniform_one():
+    from ecl_agent.search_policy_eval import Uniform, instance_points, score
+    from ecl_sim.splits import list_scenes
+    points = instance_points(load_scene(list_scenes("valid_unseen")[0]))
+
+    class AtTheInstance:
+        def sample(self, cls, grid, explored, obstacle, rng, semantic=None):
+            return tuple(points[cls][0])
+
+    result = score({"cheat": AtTheInstance(), "uniform": Uniform()}, "valid_unseen",
+                   draws=2, scenes=1)
+    assert result["cheat"]["near"] == 1.0 and result["cheat"]["mean_distance"] == 0.0
+    assert result["uniform"]["near"] < 0.5 and result["uniform"]["goals"] > 0
