@@ -47,7 +47,8 @@ PEAK_THRESHOLD = 0.1         # minimum centre-heatmap probability of a proposal 
 FG_THRESHOLD = 0.5           # foreground probability of a pixel
 MAX_PROPOSALS = 48
 MIN_PIXELS = 6               # proposals smaller than this (working-resolution pixels) go
-WORK_SIZE = 160              # pixels are grouped at most at this resolution per side
+WORK_SIZE = 160              # pixels are grouped at most at this resolution per side, or at
+                             # the network's input size where that is larger
 SNAP_TAU = 8                 # colour step (0-255, any channel) that separates two regions
 SNAP_MIN_PIXELS = 12         # regions smaller than this keep the network's labels
 
@@ -146,16 +147,22 @@ def snap_to_regions(labels: np.ndarray, regions: np.ndarray,
 
 class ProposalModel:
     """The trained proposal network with its inference settings: ``input_size``, the
-    side the frame is resized to (the one it was trained at, unless overridden)."""
+    side the frame is resized to (the one it was trained at, unless overridden), and
+    ``work_size``, the largest side pixels are grouped at (default: ``WORK_SIZE`` or the
+    input size, whichever is larger)."""
 
     def __init__(self, net: pn.ProposalNet, config: dict | None = None, encoder=None,
-                 descriptor: dict | None = None, input_size: int = pn.INPUT_SIZE):
+                 descriptor: dict | None = None, input_size: int = pn.INPUT_SIZE,
+                 work_size: int | None = None):
         self.net = net.eval()
         self.config = dict(config or {})
         self.encoder = None if encoder is None else encoder.eval()
         self.descriptor = descriptor or {"kind": "pooled"}
         self.input_size = pn.check_input_size(input_size)
         self.grid = pn.grid_of(input_size)
+        self.work_size = max(WORK_SIZE, input_size) if work_size is None else work_size
+        if not isinstance(self.work_size, int) or self.work_size < 1:
+            raise ValueError(f"work_size: expected a positive int, got {work_size!r}")
 
     @classmethod
     def load(cls, run_dir, encoder_dir=None, input_size: int | None = None) -> "ProposalModel":
@@ -201,7 +208,7 @@ class ProposalModel:
     def __call__(self, rgb) -> Proposals:
         """Predicted proposals of one frame (uint8 [H, W, 3]).
 
-        Pixels are grouped at a working resolution of at most ``WORK_SIZE`` per side;
+        Pixels are grouped at a working resolution of at most ``work_size`` per side;
         larger frames get the label map upsampled (nearest) to the input resolution.
         """
         rgb = check_rgb(rgb)
@@ -209,7 +216,7 @@ class ProposalModel:
         out, rgb_grid = self._forward(rgb)
         heat = torch.sigmoid(out["center"][0, 0])
         peaks = find_peaks(heat, PEAK_THRESHOLD, MAX_PROPOSALS)
-        work = (min(h, WORK_SIZE), min(w, WORK_SIZE))
+        work = (min(h, self.work_size), min(w, self.work_size))
         labels = group_pixels(out["fg"][0, 0], out["offset"][0], peaks, work)
         small = rgb if work == (h, w) else cv2.resize(rgb, work[::-1],
                                                       interpolation=cv2.INTER_AREA)

@@ -136,3 +136,13 @@ def test_training_on_crops_is_deterministic_and_infers_on_whole_frames(tmp_path)
     model = ProposalModel.load(tmp_path / "a")
     assert model.input_size == 64                        # inference sees the whole frame
     assert model(scene(90, 90)).masks.shape[1:] == (90, 90)
+
+
+def test_pixels_are_grouped_at_least_at_the_input_size():
+    """A 128 network groups at 160 per side as before; a larger input groups at its own
+    side, so a 300 x 300 frame keeps the detail the network resolved."""
+    assert ProposalModel(pn.build_net()).work_size == 160
+    assert ProposalModel(pn.build_net(), input_size=256).work_size == 256
+    assert ProposalModel(pn.build_net(), input_size=256, work_size=300).work_size == 300
+    with pytest.raises(ValueError, match="work_size"):
+        ProposalModel(pn.build_net(), work_size=0)
