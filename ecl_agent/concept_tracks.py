@@ -21,7 +21,10 @@ An interaction mask of the expert (the same program-word rules as the instance-i
 tracker: :func:`~ecl_agent.concept_propagation.mine_anchors`) names the proposal it
 overlaps best (IoU >= ``PROPAGATE_MIN_IOU``) in the frame it was taken from, and with
 it that proposal's track: every view of the track takes the word. An object that is
-picked up leaves its place, so its later views start other tracks; a receptacle stays.
+picked up leaves its place; from the frame after its pickup to the frame its put is
+taken from, the proposal over the hand pixel (:func:`~ecl_agent.perception.held_index`,
+the rule the agent uses for what it holds) is that object, a track of its own with the
+pickup's word, as in the paper's recipe ("the held object until it is dropped").
 Tracks are per demonstration; ``instance`` in the rows below is the track id.
 """
 
@@ -38,8 +41,10 @@ from tqdm import tqdm
 from ecl_agent import checkpoint
 from ecl_agent import concept_propagation as cp
 from ecl_agent.concept_model import FEATURE_DIM
+from ecl_agent.perception import held_index
 
-TRACKS_VERSION = 1
+TRACKS_VERSION = 2
+HELD_TRACK = 90_000         # track ids of held objects: HELD_TRACK + the pickup's index
 TRACK_RADIUS = 0.25       # metres between a view's point and its track's mean point
 TRACK_SIZE_RATIO = 2.0    # largest ratio of a view's physical size to its track's
 MIN_DEPTH = 0.05          # metres: predicted depth below this is no reading
@@ -128,6 +133,32 @@ def _interaction_masks(td: dict) -> tuple[dict[int, dict[str, list]], dict[int, 
     return mined, opens
 
 
+def held_intervals(td: dict) -> dict[int, tuple[int, str]]:
+    """``{frame: (pickup index, word)}``: the frames an object picked up under a program
+    word is held in (after the pickup's frame, up to the frame its put is taken from).
+    A held receptacle something was put in earlier (the plate carrying the tomato) is
+    left out: the proposal at the hand may be either."""
+    words = cp.mine_anchors(td)
+    low = td["plan"]["low_actions"]
+    out: dict[int, tuple[int, str]] = {}
+    n_frames = int(td.get("frames", len(low) + 1))
+    filled: set[str] = set()
+    for j, a in enumerate(low):
+        action = a["api_action"]["action"]
+        if action == "PutObject" and words.get(j):
+            filled.update(words[j])                 # the receptacle's word
+        if action != "PickupObject" or not words.get(j):
+            continue
+        word = next(iter(words[j]))
+        if word in filled:
+            continue
+        end = next((k for k in range(j + 1, len(low))
+                    if low[k]["api_action"]["action"] == "PutObject"), n_frames - 1)
+        for f in range(j + 1, end + 1):
+            out[f] = (j, word)
+    return out
+
+
 def best_proposal(masks: np.ndarray, mask: np.ndarray, min_iou: float) -> int | None:
     """The index of the proposal (bool [N, H, W]) best overlapping ``mask``, when their
     IoU reaches ``min_iou``; else None."""
@@ -168,29 +199,42 @@ def _frame_rows(f: dict, pose, proposal_model, depth_model, horizon: float, rays
 
 def track_trajectory(traj_dir, t: int, proposal_model, depth_model, stride: int,
                      radius: float = TRACK_RADIUS, size_ratio: float = TRACK_SIZE_RATIO,
-                     min_iou: float = cp.PROPAGATE_MIN_IOU) -> dict:
+                     min_iou: float = cp.PROPAGATE_MIN_IOU, on_view=None) -> dict:
     """The rows of one demonstration (index ``t``): every predicted proposal of every
     ``stride``-th frame and of every interaction frame, with its track id (``instance``),
-    plus ``anchors`` ({track: word}) and ``opened`` (tracks opened or closed)."""
+    plus ``anchors`` ({track: word}) and ``opened`` (tracks opened or closed).
+    ``on_view(frame, masks, track_ids)``, when given, sees each frame's proposals (an
+    evaluation may compare them with ground truth; training never does)."""
     from ecl_sim import dataset as ds
-    from ecl_sim.camera import intrinsics, pixel_rays
+    from ecl_sim.camera import hand_pixel, intrinsics, pixel_rays
     td = ds.load_trajectory(traj_dir, verify=False)
     mined, opens = _interaction_masks(td)
+    held = held_intervals(td)
     frames = sorted(set(range(0, td["frames"], stride)) | set(mined) | set(opens))
     tracker, votes, opened = Tracker(radius, size_ratio), {}, set()
     rec = {k: [] for k in ("features", "frame", "instance", "area")}
-    rays = focal = None
+    rays = focal = hand = None
     for i in frames:
         f = ds.load_frame(traj_dir, i)
         if rays is None:
             h, w = np.asarray(f["rgb"]).shape[:2]
             rays, focal = pixel_rays(w, h), float(intrinsics(w, h)[0, 0])
+            hand = hand_pixel(w, h)
         pose = td["poses"]["pose"][i]
         props, points, sizes, feats = _frame_rows(f, pose, proposal_model, depth_model,
                                                   float(pose[3]), rays, focal)
         if not len(props.masks):
             continue
+        k_held = held_index(props.masks, hand) if i in held else None
+        if k_held is not None:
+            points[k_held], sizes[k_held] = np.nan, np.nan  # rides with the camera
         ids = tracker.assign(points, sizes)
+        if k_held is not None:
+            pickup, word = held[i]
+            ids[k_held] = HELD_TRACK + pickup
+            _vote(votes, ids[k_held], word)
+        if on_view is not None:
+            on_view(i, props.masks, ids)
         shape = props.masks.shape[1:]
         for word, rle in mined.get(i, {}).items():
             k = best_proposal(props.masks, ds.decode_mask(rle, shape), min_iou)

@@ -122,6 +122,12 @@ def held_proposal(masks: np.ndarray, hand_uv, max_share: float = HELD_MAX_SHARE
     None when none is or it is too large to be a held object. For a depth that does not
     see the held object near (a self-supervised one: an object moving with the camera
     shows no parallax, so it reads far away, and would be mapped as an obstacle ahead)."""
+    k = held_index(masks, hand_uv, max_share)
+    return None if k is None else ndimage.binary_dilation(masks[k], iterations=2)
+
+
+def held_index(masks: np.ndarray, hand_uv, max_share: float = HELD_MAX_SHARE) -> int | None:
+    """The index of :func:`held_proposal`'s proposal (None when there is none)."""
     if not len(masks):
         return None
     h, w = masks.shape[1:]
@@ -131,9 +137,7 @@ def held_proposal(masks: np.ndarray, hand_uv, max_share: float = HELD_MAX_SHARE
         return None
     area = masks.reshape(len(masks), -1).sum(1)
     k = int(np.flatnonzero(patch)[np.argmin(area[patch])])
-    if area[k] > max_share * h * w:
-        return None
-    return ndimage.binary_dilation(masks[k], iterations=2)
+    return None if area[k] > max_share * h * w else k
 
 
 def _component_at(mask: np.ndarray, uv) -> np.ndarray:

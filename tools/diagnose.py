@@ -6,6 +6,8 @@
 (``RUN/<agent>/<split>/NNNN.json``) with the same agent and counts, for the objects each
 task's program names, how many were seen, proposed, grounded, mapped, reached and acted
 on (:mod:`ecl_agent.funnel`). Per-episode traces go to ``RUN/<agent>/funnel_<split>.json``.
+``same-actions`` compares two runs' actions (:mod:`tools.diagnose_actions`); ``tracks``
+scores the geometric tracker's labels against the instance ids (:mod:`tools.diagnose_tracks`).
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ def add_arguments(p) -> None:
     f.set_defaults(func=run_funnel)
     from tools import diagnose_actions  # ecl diagnose same-actions
     diagnose_actions.add_parser(sub)
+    from tools import diagnose_tracks  # ecl diagnose tracks
+    diagnose_tracks.add_parser(sub)
 
 
 # --- what the run holds ---------------------------------------------------------------

@@ -130,3 +130,20 @@ def test_perfect_inputs_anchor_the_instances_the_id_tracker_anchors(one_demo):
         purity = (members == word_to_inst[word]).float().mean()
         assert purity >= 0.9, (word, members.tolist())
     assert rows["tracks"] < len(inst_of_view)            # views were linked at all
+
+
+def test_held_object_views_take_the_pickup_word_unless_something_is_in_it(one_demo):
+    from ecl_sim import dataset as ds
+    traj = ds.trajectory_dirs(one_demo, "train")[0]
+    td = ds.load_trajectory(traj, verify=False)
+    held = ct.held_intervals(td)
+    low = [a["api_action"]["action"] for a in td["plan"]["low_actions"]]
+    first = low.index("PickupObject")
+    assert first + 1 in held and first not in held
+    pickup, word = held[first + 1]
+    assert pickup == first and word == next(iter(cp.mine_anchors(td)[first]))
+    put = low.index("PutObject", first)                  # still held when put
+    assert held[put][0] == first and held.get(put + 1, (None,))[0] != first
+    frames = [ds.load_frame(traj, i) for i in range(td["frames"])]
+    rows = ct.track_trajectory(traj, 0, _PerfectProposals(frames), _PerfectDepth(frames), 1)
+    assert rows["anchors"].get(ct.HELD_TRACK + first) == word
