@@ -57,6 +57,7 @@ HUMAN_SOURCES: tuple[str, ...] = ("human", "refined", "paraphrase")
 DEFAULT_TRAIN_EXAMPLES = 20000
 DEFAULT_HELDOUT_EXAMPLES = 2000
 TRAIN_CATALOG_SHARE = 0.25  # share of training examples drawn from catalog_tasks()
+TRAIN_CONVENTIONS = True    # training text takes the human conventions (language_conventions)
 GENERATOR_VERSION = "4"  # part of the cache key of generated examples
 
 
@@ -163,7 +164,7 @@ def _catalog_groups(task_type: str) -> list[list[dict]]:
     return [groups[k] for k in sorted(groups, key=str)]
 
 
-def _catalog_example(i: int, seed: int, language_split: str) -> dict:
+def _catalog_example(i: int, seed: int, language_split: str, conventions: bool = False) -> dict:
     """Example ``i`` drawn from :func:`catalog_tasks` (no scene; a destination uniform
     over those the type allows, so a toilet paper holder that accepts one class is as
     common as a counter; a random knife, a random start receptacle that accepts the
@@ -183,17 +184,18 @@ def _catalog_example(i: int, seed: int, language_split: str) -> dict:
     start = holders[int(rng.integers(len(holders)))] if holders else None
     details = referring_details(task, rng, location=start)
     program = build_program(task, knife=knife)
-    text = describe(task, program, rng, split=language_split, details=details)["task_desc"]
+    text = describe(task, program, rng, split=language_split, details=details,
+                    conventions=conventions)["task_desc"]
     return {"text": text, "task": validate_task(task), "scene_id": None,
             "source": f"{language_split}-catalog"}
 
 
 def _one_example(tasks: _SceneTasks, i: int, seed: int, language_split: str,
-                 catalog_share: float = 0.0) -> dict | None:
+                 catalog_share: float = 0.0, conventions: bool = False) -> dict | None:
     from ecl_sim.language import describe, referring_details
     from ecl_sim.programs import build_program
     if catalog_share > 0 and np.random.default_rng([seed, i, 2]).random() < catalog_share:
-        return _catalog_example(i, seed, language_split)
+        return _catalog_example(i, seed, language_split, conventions)
     rng = np.random.default_rng([seed, i])
     task_type = TASK_TYPES[int(rng.integers(len(TASK_TYPES)))]
     scenes = tasks.scenes_with(task_type)
@@ -211,13 +213,14 @@ def _one_example(tasks: _SceneTasks, i: int, seed: int, language_split: str,
     scene = tasks.summary(scene_id)
     details = referring_details(task, rng, location=start, scene=scene)
     text = describe(task, program, rng, split=language_split, details=details,
-                    scene=scene)["task_desc"]
+                    scene=scene, conventions=conventions)["task_desc"]
     return {"text": text, "task": validate_task(task), "scene_id": scene_id,
             "source": language_split}
 
 
 def generate_examples(split: str, n: int, seed: int = 0, language_split: str | None = None,
-                      progress: bool = False, catalog_share: float = 0.0) -> list[dict]:
+                      progress: bool = False, catalog_share: float = 0.0,
+                      conventions: bool = False) -> list[dict]:
     """``n`` goal instructions for feasible tasks of ``split``'s scenes.
 
     ``language_split`` (default ``split``) picks the grammar pool: unseen splits may use
@@ -225,7 +228,9 @@ def generate_examples(split: str, n: int, seed: int = 0, language_split: str | N
     the split yields no example, so fewer than ``n`` may then come back. A
     ``catalog_share`` of the indices (decided per index by its own seeded draw) instead
     phrase a task drawn from :func:`catalog_tasks` (training uses
-    :data:`TRAIN_CATALOG_SHARE`; held-out sets use none).
+    :data:`TRAIN_CATALOG_SHARE`; held-out sets use none). ``conventions``: phrase with
+    the human conventions of :mod:`ecl_sim.language_conventions` (training text, as
+    demonstrations are; held-out sets are phrased as the benchmark's episodes, without).
     """
     if not 0.0 <= catalog_share <= 1.0:
         raise ValueError(f"catalog_share: expected a share in [0, 1], got {catalog_share!r}")
@@ -240,14 +245,15 @@ def generate_examples(split: str, n: int, seed: int = 0, language_split: str | N
     if progress:
         from tqdm import tqdm
         indices = tqdm(indices, desc=f"examples {split}", unit="ex")
-    out = [_one_example(tasks, i, seed, language_split, catalog_share) for i in indices]
+    out = [_one_example(tasks, i, seed, language_split, catalog_share, conventions)
+           for i in indices]
     return [e for e in out if e is not None]
 
 
 # The ecl_sim modules whose source shapes generated examples (the grammar and its words,
 # templates and room rules; tasks, catalog and programs; every task type, below).
 _GRAMMAR_MODULES = ("language", "language_lexicon", "language_templates", "language_realiser",
-                    "language_rooms", "tasks", "catalog", "programs")
+                    "language_rooms", "language_conventions", "tasks", "catalog", "programs")
 
 
 def grammar_sources() -> list[Path]:
@@ -276,16 +282,18 @@ def grammar_fingerprint() -> str:
 
 def cached_examples(cache_dir: str | Path, split: str, n: int, seed: int = 0,
                     language_split: str | None = None, progress: bool = False,
-                    catalog_share: float = 0.0) -> list[dict]:
+                    catalog_share: float = 0.0, conventions: bool = False) -> list[dict]:
     """:func:`generate_examples`, stored in ``cache_dir`` as JSON (atomic write)."""
     language_split = language_split or split
     share = f"-c{catalog_share:g}" if catalog_share else ""
+    share += "-conv" if conventions else ""
     name = (f"{split}-{language_split}-n{int(n)}-s{int(seed)}{share}-"
             f"{grammar_fingerprint()}.json")
     path = Path(cache_dir) / name
     if path.is_file():
         return json.loads(path.read_text())
-    examples = generate_examples(split, n, seed, language_split, progress, catalog_share)
+    examples = generate_examples(split, n, seed, language_split, progress, catalog_share,
+                                 conventions)
     write_text_atomic(path, json.dumps(examples))
     return examples
 

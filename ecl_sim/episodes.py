@@ -64,13 +64,16 @@ class EpisodeRule:
     ``namespace`` leads the hashed seed key; ``base_seed`` (the generator's ``--seed``)
     follows the split when set; the language generator draws from
     ``default_rng([seed, language_stream])``; ``reject_met_at_start`` rejects a task
-    whose settled start already meets a goal condition.
+    whose settled start already meets a goal condition; ``conventions``: the language
+    takes the human conventions of :mod:`ecl_sim.language_conventions` (demonstrations;
+    the benchmark's instructions stay as benchmark v2 froze them).
     """
 
     namespace: str
     language_stream: int
     base_seed: int | None = None
     reject_met_at_start: bool = False
+    conventions: bool = False
 
     def attempt_seed(self, split: str, index: int, attempt: int) -> int:
         base = [] if self.base_seed is None else [int(self.base_seed)]
@@ -82,7 +85,7 @@ EVALUATION = EpisodeRule("ecl-sim-eval", language_stream=2, reject_met_at_start=
 
 def generation_rule(seed: int = 0) -> EpisodeRule:
     """The demonstration generator's rule for its ``seed`` setting."""
-    return EpisodeRule("ecl-sim", language_stream=1, base_seed=int(seed))
+    return EpisodeRule("ecl-sim", language_stream=1, base_seed=int(seed), conventions=True)
 
 
 def scene_for(split: str, index: int, scenes: list[str] | None = None) -> str:
@@ -117,7 +120,8 @@ def prepare(spec, split: str, seed: int, rule: EpisodeRule) -> Prepared:
         raise Rejected(NO_FEASIBLE_TASK, expert_ran=False, detail=spec.scene_id)
     program = build_program(task, knife=knife_class(spec) or "Knife")
     language = describe(task, program, np.random.default_rng([seed, rule.language_stream]),
-                        split=split, scene=spec)  # names and landmarks that fit this room
+                        split=split, scene=spec,  # names and landmarks that fit this room
+                        conventions=rule.conventions)
     return Prepared(int(seed), task, program, language)
 
 

@@ -27,7 +27,10 @@ scene (``describe(..., scene=spec)``), or else the room type the task's classes 
 bathroom counter is never "the kitchen island" and no landmark is one the room lacks.
 As people do, a goal now and then leaves a step unsaid (the cooling, ``UNSAID_STATE_RATE``;
 the slicing, ``UNSAID_SLICE_RATE``) and an object goes by a looser name where nothing
-else in the room has it ("the cup" for a mug, ``LOOSE_RATE``).
+else in the room has it ("the cup" for a mug, ``LOOSE_RATE``). Asked for
+(``conventions=True``: training text, demonstrations; never the benchmark's episodes),
+it also takes the liberties of :mod:`ecl_sim.language_conventions`: "the spoon" for a
+ladle whatever the room holds, "under the sink", "put the plate away".
 
 Example:
     >>> import numpy as np
@@ -53,6 +56,7 @@ import numpy as np
 
 from ecl_sim import task_types
 from ecl_sim.catalog import CATALOG
+from ecl_sim.language_conventions import PUT_AWAY
 from ecl_sim.language_lexicon import (AMBIGUOUS_PHRASES, LOOSE_NAMES, OBJECT_ATTRIBUTES,
                                       PLACE_ATTRIBUTES, STATE_ADJ, UNSEEN_ADJ, UNSEEN_VERBS,
                                       VERBS, VOCABULARY, inflect, noun_table, plural)
@@ -277,7 +281,7 @@ def _maybe_typo(text: str, rng: np.random.Generator) -> str:
 # --------------------------------------------------------------------------------------
 
 def describe(task: dict, plan: list[dict], rng: np.random.Generator, split: str = "train",
-             details: dict | None = None, scene=None) -> dict:
+             details: dict | None = None, scene=None, conventions: bool = False) -> dict:
     """Goal and step language for one task.
 
     Args:
@@ -293,6 +297,11 @@ def describe(task: dict, plan: list[dict], rng: np.random.Generator, split: str 
             a :class:`~ecl_sim.spec.SceneSpec` or its
             :func:`~ecl_sim.language_rooms.scene_summary`. None: the room type the
             task's classes imply, if any, with anything that room type may hold.
+        conventions: also take the human liberties of
+            :mod:`ecl_sim.language_conventions` ("the spoon" for a ladle whatever the
+            room, "under the sink", "put it away"): for training text and
+            demonstrations. Off (the benchmark's instructions), the text and every
+            number drawn are what they were without them.
 
     Returns:
         ``{"task_desc": str, "high_descs": [str, one per subgoal]}``.
@@ -304,12 +313,15 @@ def describe(task: dict, plan: list[dict], rng: np.random.Generator, split: str 
     """
     parsed = _parse_task(task)
     _check_split(split)
+    if not isinstance(conventions, bool):
+        raise ValueError(f"conventions: expected true or false, got {conventions!r}")
     details = _check_details(details)
     plan = _check_plan(plan)
     room = room_from(scene, _named_classes(parsed, plan))
     # Typos come from their own stream so they never shift the words drawn after them.
     typo_rng = np.random.default_rng(int(rng.integers(2**63)))
-    r = Realiser(parsed, plan, rng, split in UNSEEN_SPLITS, details, room, _rates())
+    r = Realiser(parsed, plan, rng, split in UNSEEN_SPLITS, details, room, _rates(),
+                 conventions=conventions)
     goal_text, shape = r.goal()
     goal = _maybe_typo(_finish(goal_text, rng, casual=shape == "terse"), typo_rng)
     steps = [_maybe_typo(_finish(r.step_prefix() + s, rng, exclaim=False), typo_rng)
@@ -357,6 +369,7 @@ def _seen_text() -> str:
               *LANDMARK_RELATIONS,
               *STEP_PREFIX, *JOIN2, *JOIN3]
     parts += [t for ts in (*STEPS.values(), *CLAUSES.values()) for t in ts]
+    parts += list(PUT_AWAY)
     return "\n".join(parts).lower()
 
 

@@ -363,10 +363,12 @@ def _usable(entries: list[dict]) -> tuple[list[tuple[dict, dict, list[dict]]], C
     return used, skipped
 
 
-def _grammar_sample(used, samples_per_task: int, seed: int, details: bool = True) -> dict:
+def _grammar_sample(used, samples_per_task: int, seed: int, details: bool = True,
+                    conventions: bool = True) -> dict:
     """Words the grammar produces for these tasks: by pool, goal-only, and goal shapes.
     ``details``: with random referring attributes (:func:`referring_details`), as the
-    parser's training text has them."""
+    parser's training text has them; ``conventions``: with the human conventions, as
+    training text and demonstrations have them."""
     rng = np.random.default_rng(seed)
     vocab = {"seen": set(), "unseen": set(), "goal": set()}
     shapes, unsaid = Counter(), Counter()
@@ -374,7 +376,7 @@ def _grammar_sample(used, samples_per_task: int, seed: int, details: bool = True
         for pool, split in (("seen", "train"), ("unseen", "valid_unseen")):
             for _ in range(samples_per_task):
                 extra = referring_details(task, rng) if details else None
-                out = describe(task, plan, rng, split, details=extra)
+                out = describe(task, plan, rng, split, details=extra, conventions=conventions)
                 shapes[classify_shape(out["task_desc"])] += 1
                 _count_unsaid(unsaid, task, out["task_desc"])
                 goal = tokenize(out["task_desc"])
@@ -402,14 +404,17 @@ def _human_sample(used) -> dict:
             "unsaid": unsaid}
 
 
-def measure(human_path, samples_per_task: int = 20, seed: int = 0, details: bool = True) -> dict:
+def measure(human_path, samples_per_task: int = 20, seed: int = 0, details: bool = True,
+            conventions: bool = True) -> dict:
     """Coverage of the human set by the grammar (plain JSON-able dict; see module doc).
 
     ``samples_per_task`` descriptions are generated per task in each pool (``train`` for
     seen, ``valid_unseen`` for unseen), all from one generator seeded with ``seed``, with
     random referring attributes (colours, materials, positions:
     :func:`ecl_sim.language.referring_details`, as the parser trains on; the set has
-    no ground-truth colours to give); ``details=False`` measures the bare grammar.
+    no ground-truth colours to give); ``details=False`` measures the bare grammar;
+    ``conventions=False`` measures it without the human conventions
+    (:mod:`ecl_sim.language_conventions`), as the benchmark's instructions are phrased.
     Headline figures (``token_coverage``, ``type_coverage``, ``missing_words``) are for
     the crowd-written
     instructions; ``by_source`` repeats them for the refined instruction and the
@@ -419,7 +424,7 @@ def measure(human_path, samples_per_task: int = 20, seed: int = 0, details: bool
     never say the slicing (``slice``)."""
     entries = json.loads(Path(human_path).read_text())
     used, skipped = _usable(entries)
-    grammar = _grammar_sample(used, samples_per_task, seed, details)
+    grammar = _grammar_sample(used, samples_per_task, seed, details, conventions)
     human = _human_sample(used)
     crowd, vocab = human["tokens"]["human"], grammar["all"]
     token_cov, type_cov = _coverage(crowd, vocab)
@@ -431,6 +436,7 @@ def measure(human_path, samples_per_task: int = 20, seed: int = 0, details: bool
         "skip_reasons": dict(skipped.most_common()),
         "samples_per_task": samples_per_task,
         "referring_details": details,
+        "conventions": conventions,
         "human_tokens": sum(crowd.values()),
         "human_types": len(crowd),
         "token_coverage": round(token_cov, 4),

@@ -12,10 +12,11 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ecl_sim.catalog import CATALOG
+from ecl_sim import language_conventions as conv
 from ecl_sim.language_lexicon import (AMBIGUOUS_PHRASES, LOOSE_NAMES, NAMED_BY, STATE_ADJ,
                                       UNSEEN_ADJ, UNSEEN_VERBS, VERBS, indefinite, inflect, ing,
                                       noun_table, plural)
-from ecl_sim.language_rooms import ROOM_WORDS, Room
+from ecl_sim.language_rooms import ROOM_WORDS, Room, relation_classes
 from ecl_sim.language_templates import (AT_PREP_OVERRIDES, AT_PREPS, CLAUSES, DOORLESS,
                                         GERUND_WRAPPERS, HOLDERS, I_WANT_WRAPPERS, IN_RECEPTACLES,
                                         JOIN2, JOIN3, LANDMARK_RELATIONS, LANDMARKS, LIGHT, NAV,
@@ -121,12 +122,15 @@ class _Slots(dict):
 
 class Realiser:
     """Draws the words of one description. Noun choices are fixed per description so the
-    goal and the steps call each thing the same way."""
+    goal and the steps call each thing the same way. ``conventions``: also take the
+    liberties of :mod:`ecl_sim.language_conventions` (they draw only then)."""
 
     def __init__(self, task: LanguageTask, plan: list[dict], rng: np.random.Generator,
-                 unseen: bool, details: dict, room: Room, rates: Rates):
+                 unseen: bool, details: dict, room: Room, rates: Rates,
+                 conventions: bool = False):
         self.task, self.plan, self.rng, self.unseen = task, plan, rng, unseen
         self.details, self.room, self.rates = details, room, rates
+        self.conventions = conventions
         self._nouns: dict[str, str] = {}
         self._detail: dict[str, tuple[str | None, str | None]] = {}
         self.source = self._source()
@@ -174,6 +178,10 @@ class Realiser:
 
     def noun(self, cls: str) -> str:
         """The phrase for ``cls`` in this description (countable where it may be plural)."""
+        if cls not in self._nouns and self.conventions:
+            habit = self._habitual(cls)
+            if habit is not None:
+                self._nouns[cls] = habit
         if cls not in self._nouns:
             shared, unseen = noun_table(cls)
             options = shared + unseen if self.unseen else shared
@@ -187,6 +195,23 @@ class Realiser:
                 phrase = self._plain(pick_one(self.rng, options), options)
                 self._nouns[cls] = self._distinct(phrase, options)
         return self._nouns[cls]
+
+    def _task_classes(self) -> set[str]:
+        t = self.task
+        return {c for c in (t.obj, t.whole, t.parent, t.mrecep, t.toggle) if c is not None}
+
+    def _habitual(self, cls: str) -> str | None:
+        """A name from habit (:mod:`ecl_sim.language_conventions`), or None: "the spoon"
+        for a ladle whatever the room holds; "the sink" for a bathroom's counter."""
+        classes = self._task_classes()
+        names = conv.habitual_names(cls, classes)
+        if names and self.rng.random() < conv.HABIT_RATE:
+            return pick_one(self.rng, names)
+        if (cls == "CounterTop" and self.room.room_type == "bathroom"
+                and self.room.has("SinkBasin") and "SinkBasin" not in classes
+                and self.source != "SinkBasin" and self.rng.random() < conv.SINK_COUNTER_RATE):
+            return "sink"
+        return None
 
     def _plain(self, phrase: str, options: tuple[str, ...]) -> str:
         """Mostly trade a phrase that names the room ("the kitchen counter", "the island")
@@ -246,6 +271,11 @@ class Realiser:
             return ""
         t = self.task
         taken = {t.obj, t.whole, t.parent, t.mrecep, t.toggle, self.source}
+        if self.conventions:  # no "the sink next to the sink", "cabinet under the sink by
+            # the sink" (the base grammar keeps them: the benchmark's text is frozen)
+            taken.update(relation_classes(self.noun(cls)))
+            if self._nouns.get("CounterTop") == "sink":
+                taken.add("SinkBasin")
         options = [c for c in LANDMARKS if c not in taken and self.room.has(c)]
         if not options:
             return ""
@@ -353,11 +383,11 @@ class Realiser:
         :data:`UNSAID_SLICE_RATE`)."""
         said = self._said_task()
         if said is self.task:
-            return self._goal()
+            return self._conventional_goal()
         full, self.task = self.task, said
         self._slot_table = self._build_slot_table()
         try:
-            return self._goal()
+            return self._conventional_goal()
         finally:
             self.task = full
             self._slot_table = self._build_slot_table()
@@ -371,6 +401,21 @@ class Realiser:
         if t.whole and self.rng.random() < self.rates.unsaid_slice:
             t = replace(t, obj=t.whole, whole=None)
         return t
+
+    def _conventional_goal(self) -> tuple[str, str]:
+        """:meth:`_goal`, and with conventions now and then "put the plate away" for a
+        cabinet, or "under the sink" for the cabinet below it."""
+        if not self.conventions:
+            return self._goal()
+        t = self.task
+        if conv.put_away_fits(t.task_type, t.parent) and self.rng.random() < conv.PUT_AWAY_RATE:
+            templates = conv.put_away_templates(has_state=t.state is not None)
+            return self.fill(pick_one(self.rng, templates)), "imperative"
+        text, shape = self._goal()
+        clipped = conv.clip_under_sink(text)
+        if clipped is not None and self.rng.random() < conv.UNDER_SINK_RATE:
+            text = clipped
+        return text, shape
 
     def _goal(self) -> tuple[str, str]:
         table = self.wording().templates

@@ -243,3 +243,18 @@ def test_catalog_examples_spread_over_destinations():
     made = generate_examples("train", 400, seed=2, catalog_share=1.0)
     parents = Counter(e["task"]["parent_target"] for e in made)
     assert parents["ToiletPaperHanger"] >= 3
+
+
+def test_training_text_takes_the_conventions_and_held_out_text_does_not(tmp_path):
+    """Held-out sets are phrased as the benchmark's episodes (no conventions: the same
+    examples as before they existed); training text may take them, cached apart."""
+    plain = generate_examples(SPLIT, 40, seed=5)
+    assert generate_examples(SPLIT, 40, seed=5, conventions=False) == plain
+    conv = generate_examples(SPLIT, 40, seed=5, conventions=True)
+    assert [e["task"] for e in conv] == [e["task"] for e in plain]  # same tasks, other words
+    assert sum(a["text"] != b["text"] for a, b in zip(plain, conv)) >= 3
+    cached_examples(tmp_path, SPLIT, 2, seed=1)
+    cached_examples(tmp_path, SPLIT, 2, seed=1, conventions=True)
+    names = sorted(p.name for p in tmp_path.glob("*.json"))
+    assert len(names) == 2 and sum("-conv-" in n for n in names) == 1
+    assert parser_data.TRAIN_CONVENTIONS is True

@@ -118,11 +118,14 @@ def _scene_ids():
     return out + ["kitchen_0000_p0"]
 
 
+@pytest.mark.parametrize("conventions", [False, True])
 @pytest.mark.parametrize("scene_id", _scene_ids())
-def test_generated_text_in_real_scenes_fits_the_room(scene_id):
+def test_generated_text_in_real_scenes_fits_the_room(scene_id, conventions):
     """Every feasible task of a real scene, described (with invented referring details)
-    in its own split's pool: nothing the room type cannot hold, no landmark the scene
-    lacks, no island where there is none."""
+    in its own split's pool, with and without the human conventions
+    (:mod:`ecl_sim.language_conventions`: "the sink" for a bathroom counter, "under the
+    sink"): nothing the room type cannot hold, no landmark the scene lacks, no island
+    where there is none, no sink where there is none."""
     spec = load_scene(scene_id)
     summary = scene_summary(spec)
     bad = _pattern(impossible_phrases(spec.room_type))
@@ -139,8 +142,11 @@ def test_generated_text_in_real_scenes_fits_the_room(scene_id):
         for _ in range(6):
             details = L.referring_details(task, rng, location="CounterTop", rate=1.0,
                                           scene=spec)
-            out = L.describe(task, plan, rng, split, details=details, scene=spec)
+            out = L.describe(task, plan, rng, split, details=details, scene=spec,
+                             conventions=conventions)
             text = " \n ".join([out["task_desc"], *out["high_descs"]]).lower()
+            if "SinkBasin" not in summary["classes"]:
+                assert not re.search(r"\bsink\b", text), (scene_id, text)
             assert not bad.search(text), (scene_id, bad.search(text)[0], text)
             if missing is not None:
                 for m in re.finditer(rf"\b({relation}) the (\w+ )?([\w ]+)", text):
@@ -165,7 +171,8 @@ def test_the_reported_bathroom_counter_is_never_a_kitchen_island():
         assert any(re.search(r"\b(vanity|bathroom counter)\b", t) for t in texts)
 
 
-def test_a_kitchen_without_sink_stove_or_island_is_never_said_to_have_them():
+@pytest.mark.parametrize("conventions", [False, True])
+def test_a_kitchen_without_sink_stove_or_island_is_never_said_to_have_them(conventions):
     scene = {"room_type": "kitchen", "classes": ["CounterTop", "Cabinet", "Drawer", "Fridge",
                                                  "DiningTable", "GarbageCan", "Apple"],
              "island": False}
@@ -175,7 +182,8 @@ def test_a_kitchen_without_sink_stove_or_island_is_never_said_to_have_them():
                 "parent_target": parent, "mrecep_target": None, "toggle_target": None,
                 "object_sliced": False}
         plan = build_program(task, knife="Knife")
-        texts = [L.describe(task, plan, rng, scene=scene)["task_desc"].lower()
+        texts = [L.describe(task, plan, rng, scene=scene,
+                            conventions=conventions)["task_desc"].lower()
                  for _ in range(500)]
         joined = "\n".join(texts)
         assert not re.search(r"\b(sink|basin|stove|burner|stovetop|microwave|toaster|"
