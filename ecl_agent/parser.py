@@ -16,6 +16,10 @@ to predict ALFRED's task type and its arguments; a fixed template per type
 * **Unknown compounds.** A word the training instructions never had that is two words
   they had ("washbasin") is read as those two ("wash basin";
   :mod:`ecl_agent.vocabulary`); the checkpoint keeps the training vocabulary.
+* **Unknown nouns (optional, ``neighbours=True``).** A word still unknown, where a noun
+  stands, is rewritten to the seen noun phrase the frozen pretrained MiniLM surely places
+  nearest ("skillet" -> "pan"; :mod:`ecl_agent.neighbours`). Off by default: measured,
+  it changes little (docs/RESULTS.md).
 * **Decoding.** The arg-max of every head, if it is a valid task
   (:func:`ecl_sim.tasks.validate_task`); otherwise the most probable valid combination
   of each head's top candidates. ``confidence = p(in_domain) * min over the six task
@@ -35,7 +39,9 @@ trainable weights, the optimizer, the step and the config; the batch order and
 dropout of step ``s`` depend only on ``(seed, s)``, so a resumed run equals an
 uninterrupted one. Augmentation: a ``mask_rate`` share of the word pieces (or, with
 ``mask_words``, of the whole words) of each batch is replaced by [MASK], so the heads
-also learn to read a word's context ("coffee [MASK]").
+also learn to read a word's context ("coffee [MASK]"); a ``paraphrase_rate`` share of
+the sentences has its class phrases redrawn among their seen synonyms
+(:mod:`ecl_agent.paraphrase`).
 """
 
 from __future__ import annotations
@@ -54,6 +60,7 @@ from torch import nn
 from ecl_agent import checkpoint
 from ecl_agent.families import family_token, parse_family
 from ecl_agent.language_model import DEFAULT_MODEL, load_encoder
+from ecl_agent.paraphrase import paraphrase
 from ecl_agent.parser_data import ARG_FIELDS, check_examples
 from ecl_agent.vocabulary import split_compounds, training_vocabulary
 from ecl_sim.catalog import CATALOG
@@ -253,15 +260,19 @@ class ParserModel:
     """A trained parser: ``ParserModel.load(run_dir).parse("put a mug in the sink")``."""
 
     def __init__(self, net: ParserNet, tokenizer, config: ParserConfig,
-                 vocabulary: frozenset[str] = frozenset()):
+                 vocabulary: frozenset[str] = frozenset(), neighbours: bool = False):
         self.net = net.eval()
         self.tokenizer = tokenizer
         self.config = config
         self.vocabulary = vocabulary  # training words; empty: compounds are not split
+        # Rewrite unknown words to their nearest seen entry (ecl_agent.neighbours).
+        self.neighbours = neighbours
+        self._seen_words = None
 
     @classmethod
-    def load(cls, run_dir: str | Path) -> ParserModel:
-        """Load ``<run_dir>/parser.pt`` (CheckpointError names the file if unreadable)."""
+    def load(cls, run_dir: str | Path, neighbours: bool = False) -> ParserModel:
+        """Load ``<run_dir>/parser.pt`` (CheckpointError names the file if unreadable);
+        ``neighbours``: the nearest-seen-word fallback for unknown words."""
         path = Path(run_dir) / f"{CHECKPOINT_NAME}.pt"
         payload = checkpoint.load(path)
         config = ParserConfig(**payload["config"]["parser"])
@@ -276,7 +287,21 @@ class ParserModel:
             warnings.warn(f"{path} holds no training vocabulary (it predates it): unknown "
                           "compound words such as 'washbasin' are not split; retrain with "
                           "`ecl train parser` to get it", stacklevel=2)
-        return cls(net, tokenizer, config, frozenset(payload.get("vocabulary", ())))
+        return cls(net, tokenizer, config, frozenset(payload.get("vocabulary", ())),
+                   neighbours=neighbours)
+
+    def normalise(self, text: str) -> str:
+        """``text`` as the network reads it: unknown compounds split
+        (:mod:`ecl_agent.vocabulary`), then, with ``neighbours``, unknown words the
+        pretrained encoder places surely near a seen word rewritten to it
+        (:func:`ecl_agent.neighbours.rewrite_unknown`)."""
+        text = split_compounds(text, self.vocabulary)
+        if not self.neighbours or not self.vocabulary:
+            return text
+        from ecl_agent.neighbours import SeenWords, rewrite_unknown
+        if self._seen_words is None:
+            self._seen_words = SeenWords(load_encoder(self.config.model_name))
+        return rewrite_unknown(text, self.vocabulary, self._seen_words)[0]
 
     def tokenize(self, texts: list[str]) -> dict:
         return self.tokenizer(list(texts), padding=True, truncation=True,
@@ -303,7 +328,7 @@ class ParserModel:
         ``knife`` is the knife class sliced programs use (the scene's, see
         :func:`ecl_sim.tasks.knife_class`). ValueError names an empty or non-string text.
         """
-        texts = [split_compounds(t, self.vocabulary) for t in _check_texts(texts)]
+        texts = [self.normalise(t) for t in _check_texts(texts)]
         order = sorted(range(len(texts)), key=lambda i: len(texts[i]))
         results: list[dict | None] = [None] * len(texts)
         for start in range(0, len(order), batch_size):
@@ -370,6 +395,10 @@ class TrainConfig:
     negative_rate: float = 0.1     # share of each batch that is out-of-domain text
     mask_rate: float = 0.15        # share of word pieces replaced by [MASK] (augmentation)
     mask_words: bool = False       # mask whole words (all their pieces) instead of pieces
+    paraphrase_rate: float = field(default=0.0, metadata={"help": (
+        "share of training sentences whose class phrases are redrawn among their "
+        "classes' other seen-split synonyms, per step (augmentation; "
+        "ecl_agent.paraphrase)")})
     ckpt_every: int = 250
     seed: int = 0
 
@@ -399,17 +428,19 @@ def _optimizer(net: ParserNet, cfg: TrainConfig) -> torch.optim.Optimizer:
     return torch.optim.AdamW(groups, weight_decay=cfg.weight_decay)
 
 
-def _default_examples(out_dir: Path, progress: bool) -> list[dict]:
+def _default_examples(out_dir: Path, progress: bool, conventions: bool) -> list[dict]:
     from ecl_agent.parser_data import DEFAULT_TRAIN_EXAMPLES, TRAIN_CATALOG_SHARE, cached_examples
     return cached_examples(out_dir / "cache", "train", DEFAULT_TRAIN_EXAMPLES,
-                           progress=progress, catalog_share=TRAIN_CATALOG_SHARE)
+                           progress=progress, catalog_share=TRAIN_CATALOG_SHARE,
+                           conventions=conventions)
 
 
 def _step_batch(step, examples, negatives, cfg, model_cfg, tokenizer):
     n_neg = round(cfg.batch_size * cfg.negative_rate) if negatives else 0
     pos = _batch_indices(step, len(examples), cfg.batch_size - n_neg, cfg.seed)
     neg = _batch_indices(step, len(negatives), n_neg, cfg.seed + 1) if n_neg else []
-    texts = [examples[i]["text"] for i in pos] + [negatives[i] for i in neg]
+    texts = _paraphrased([examples[i]["text"] for i in pos], step, cfg)
+    texts += [negatives[i] for i in neg]
     tasks = [examples[i]["task"] for i in pos] + [None] * len(neg)
     batch = tokenizer(texts, padding=True, truncation=True, max_length=model_cfg.max_length,
                       return_tensors="pt")
@@ -417,6 +448,16 @@ def _step_batch(step, examples, negatives, cfg, model_cfg, tokenizer):
         mask = _mask_words if cfg.mask_words else _mask_tokens
         batch["input_ids"] = mask(batch, tokenizer, cfg.mask_rate)
     return batch, encode_targets(tasks, model_cfg)
+
+
+def _paraphrased(texts: list[str], step: int, cfg: TrainConfig) -> list[str]:
+    """Step ``step``'s sentences after paraphrase augmentation
+    (:func:`ecl_agent.paraphrase.paraphrase` at ``cfg.paraphrase_rate``), drawn from
+    ``(seed, step)`` alone."""
+    if cfg.paraphrase_rate <= 0:
+        return texts
+    rng = np.random.default_rng([cfg.seed, 13, step])
+    return [paraphrase(t, rng, cfg.paraphrase_rate) for t in texts]
 
 
 def _mask_tokens(batch: dict, tokenizer, rate: float) -> torch.Tensor:
@@ -454,9 +495,12 @@ def train_parser(out_dir: str | Path, *, examples: list[dict] | None = None, ste
                  seed: int = 0, progress: bool = True, model_name: str = DEFAULT_MODEL,
                  train_layers: int = 2, batch_size: int = 32, ckpt_every: int = 250,
                  negative_rate: float = 0.1, mask_rate: float = 0.15,
-                 mask_words: bool = False) -> dict:
+                 mask_words: bool = False, paraphrase_rate: float = 0.0,
+                 conventions: bool | None = None) -> dict:
     """Fine-tune the parser on ``examples`` (default: 20,000 generated train-split
-    instructions, cached in ``<out_dir>/cache``) for ``steps`` steps; resumes from
+    instructions, cached in ``<out_dir>/cache``, phrased with the human conventions
+    unless ``conventions`` is False; default
+    :data:`~ecl_agent.parser_data.TRAIN_CONVENTIONS`) for ``steps`` steps; resumes from
     ``<out_dir>/parser.pt`` if present. Returns a summary dict (steps, resumed_from,
     loss, seconds, examples, path)."""
     from tqdm import tqdm
@@ -465,11 +509,15 @@ def train_parser(out_dir: str | Path, *, examples: list[dict] | None = None, ste
     out_dir = Path(out_dir)
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
         raise ValueError(f"steps: expected a positive integer, got {steps!r}")
+    if not 0.0 <= paraphrase_rate <= 1.0:
+        raise ValueError(f"paraphrase_rate: expected a share in [0, 1], got {paraphrase_rate!r}")
+    from ecl_agent.parser_data import TRAIN_CONVENTIONS
+    conventions = TRAIN_CONVENTIONS if conventions is None else bool(conventions)
     examples = check_examples(examples if examples is not None
-                              else _default_examples(out_dir, progress))
+                              else _default_examples(out_dir, progress, conventions))
     cfg = TrainConfig(steps=steps, batch_size=batch_size, ckpt_every=ckpt_every,
                       negative_rate=negative_rate, mask_rate=mask_rate,
-                      mask_words=mask_words, seed=seed)
+                      mask_words=mask_words, paraphrase_rate=paraphrase_rate, seed=seed)
     model_cfg = ParserConfig(model_name=model_name, train_layers=train_layers)
     negatives = negative_texts(examples, max(64, len(examples) // 10), seed) \
         if negative_rate > 0 else []

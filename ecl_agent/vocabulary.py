@@ -30,7 +30,8 @@ def training_vocabulary(texts: Iterable[str]) -> frozenset[str]:
     return frozenset(w.lower() for t in texts for w in _WORD.findall(t))
 
 
-def _known(word: str, vocabulary: frozenset[str]) -> bool:
+def known(word: str, vocabulary: frozenset[str]) -> bool:
+    """``word`` (lower case) or its singular (less a final "s") is in ``vocabulary``."""
     return word in vocabulary or (word.endswith("s") and word[:-1] in vocabulary)
 
 
@@ -38,11 +39,11 @@ def split_word(word: str, vocabulary: frozenset[str]) -> str | None:
     """``word`` (lower case) as two known words "a b" (the second may be a plural of a
     known word), the first split point from the left that works; None when ``word`` is
     known itself or has no such split."""
-    if _known(word, vocabulary):
+    if known(word, vocabulary):
         return None
     for i in range(MIN_PART, len(word) - MIN_PART + 1):
         head, tail = word[:i], word[i:]
-        if head in vocabulary and _known(tail, vocabulary):
+        if head in vocabulary and known(tail, vocabulary):
             return f"{head} {tail}"
     return None
 

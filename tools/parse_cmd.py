@@ -62,24 +62,46 @@ def add_train_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mask-words", action="store_true",
                    help="mask whole words (every piece of a chosen word) instead of pieces")
     p.add_argument("--batch-size", type=int, default=32)
+    _add_field_flags(p, ("paraphrase_rate",))
+    p.add_argument("--conventions", action=argparse.BooleanOptionalAction, default=None,
+                   help="phrase the training instructions with the human conventions of "
+                        "ecl_sim.language_conventions (default on)")
     p.add_argument("--no-progress", action="store_true")
+
+
+def _add_field_flags(p: argparse.ArgumentParser, names: tuple[str, ...]) -> None:
+    """One flag per named :class:`~ecl_agent.parser.TrainConfig` field, its type, help
+    and default taken from the field."""
+    import dataclasses
+
+    from ecl_agent.parser import TrainConfig
+    from tools.config_flags import flag
+    fields = {f.name: f for f in dataclasses.fields(TrainConfig)}
+    for name in names:
+        default = fields[name].default
+        p.add_argument(flag(name), type=type(default), default=default,
+                       help=f"{fields[name].metadata.get('help', '')} (default {default})")
 
 
 def run_train(args) -> dict:
     from ecl_agent.parser import train_parser
     from ecl_agent.parser_data import cached_examples
     _threads()
+    from ecl_agent.parser_data import TRAIN_CONVENTIONS
+    conventions = TRAIN_CONVENTIONS if args.conventions is None else args.conventions
     examples = None
     if args.examples is not None or args.catalog_share is not None:
         from ecl_agent.parser_data import DEFAULT_TRAIN_EXAMPLES, TRAIN_CATALOG_SHARE
         share = TRAIN_CATALOG_SHARE if args.catalog_share is None else args.catalog_share
         examples = cached_examples(Path(args.out) / "cache", "train",
                                    args.examples or DEFAULT_TRAIN_EXAMPLES,
-                                   progress=not args.no_progress, catalog_share=share)
+                                   progress=not args.no_progress, catalog_share=share,
+                                   conventions=conventions)
     summary = train_parser(args.out, examples=examples, steps=args.steps, seed=args.seed,
                            progress=not args.no_progress, train_layers=args.train_layers,
                            batch_size=args.batch_size, mask_rate=args.mask_rate,
-                           mask_words=args.mask_words)
+                           mask_words=args.mask_words, paraphrase_rate=args.paraphrase_rate,
+                           conventions=conventions)
     _print_json(summary)
     return summary
 
@@ -201,6 +223,13 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
                         "valid_unseen; test_unseen only when named)")
     p.add_argument("--human", default=None, help="human set JSON (default: the shared one)")
     p.add_argument("--report", default=None, help="write the full report (failures) here")
+    p.add_argument("--neighbour-fallback", action=argparse.BooleanOptionalAction, default=False,
+                   help="rewrite words outside the training vocabulary to the seen word the "
+                        "pretrained encoder surely places nearest (ecl_agent.neighbours) "
+                        "before parsing (default off)")
+    p.add_argument("--neighbours", action="store_true",
+                   help="also print what the pretrained encoder knows: the nearest seen "
+                        "phrase of every unseen-only noun phrase, its cosine and margin")
     p.add_argument("--json", action="store_true")
 
 
@@ -214,7 +243,7 @@ def run_eval(args) -> dict:
     from ecl_agent.parser_data import HUMAN_SOURCES, load_human_set
     from ecl_sim.language_coverage import human_set_path
     _threads()
-    model = ParserModel.load(args.model)
+    model = ParserModel.load(args.model, neighbours=args.neighbour_fallback)
     heldout = held_out_examples(args.model, args.heldout, args.split)
     from ecl_sim.language import UNSEEN_ONLY_TERMS
     held_key = f"heldout_{args.split}"
@@ -229,6 +258,8 @@ def run_eval(args) -> dict:
             subset = [e for e in examples if e["source"] == src]
             if subset:
                 report[f"human_{src}"] = evaluate(model, subset, max_failures=10_000)
+    if args.neighbours:
+        report["neighbours"] = _neighbours(model)
     if args.report:
         Path(args.report).parent.mkdir(parents=True, exist_ok=True)
         Path(args.report).write_text(json.dumps(report, indent=1))
@@ -256,7 +287,30 @@ def run_eval(args) -> dict:
         if "human_tasks" in brief:
             print(f"human set: {brief['human_tasks']} tasks used, "
                   f"{brief['human_skipped_tasks']} skipped (classes or rules the catalog lacks)")
+        if "neighbours" in brief:
+            _print_neighbours(brief["neighbours"])
     return report
+
+
+def _neighbours(model) -> list[dict]:
+    """The nearest seen entry of every unseen-only noun phrase in the pretrained encoder
+    (:func:`ecl_agent.neighbours.neighbour_table`)."""
+    from ecl_agent.language_model import load_encoder
+    from ecl_agent.neighbours import SeenWords, neighbour_table
+    return neighbour_table(SeenWords(load_encoder(model.config.model_name)))
+
+
+def _print_neighbours(rows: list[dict]) -> None:
+    from ecl_agent.neighbours import MARGIN, SIMILARITY
+    right = sum(r["right"] for r in rows)
+    sure = [r for r in rows if r["sure"]]
+    print(f"pretrained encoder: nearest seen phrase of {len(rows)} unseen-only phrases: "
+          f"{right} of the right class; {len(sure)} sure (cosine >= {SIMILARITY}, margin >= "
+          f"{MARGIN}), {sum(r['right'] for r in sure)} of them right")
+    for r in sorted(rows, key=lambda r: (r["right"], r["similarity"])):
+        print(f"  {r['phrase']!r:22s} {r['truth']:16s} -> {r['nearest']!r:22s} "
+              f"{r['sense']:16s} cos {r['similarity']:.3f} margin {r['margin']:.3f}"
+              f"{'' if r['right'] else '  WRONG'}{'  sure' if r['sure'] else ''}")
 
 
 # --- entry point --------------------------------------------------------------------------

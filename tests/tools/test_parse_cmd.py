@@ -106,3 +106,16 @@ def test_bench_and_eval_report_their_figures(model_dir, tmp_path, monkeypatch, c
     assert held["exact_match"] <= held["exact_match_family"]  # both figures, the rule's higher
     out = capsys.readouterr().out
     assert "strict / family rule" in out and "n_family_parses" not in out
+
+
+def test_train_flags_for_paraphrase_and_conventions_and_eval_flags_for_neighbours():
+    from ecl_agent.parser import TrainConfig
+    p = parse_cmd.build_parser()
+    args = p.parse_args(["train", "--out", "x"])
+    assert args.paraphrase_rate == TrainConfig().paraphrase_rate == 0.0
+    assert args.conventions is None  # the default: parser_data.TRAIN_CONVENTIONS
+    args = p.parse_args(["train", "--out", "x", "--paraphrase-rate", "0.5", "--no-conventions"])
+    assert args.paraphrase_rate == 0.5 and args.conventions is False
+    args = p.parse_args(["eval", "--model", "m", "--neighbour-fallback", "--neighbours"])
+    assert args.neighbour_fallback and args.neighbours
+    assert p.parse_args(["eval", "--model", "m"]).neighbour_fallback is False
