@@ -165,12 +165,14 @@ class ProposalModel:
             raise ValueError(f"work_size: expected a positive int, got {work_size!r}")
 
     @classmethod
-    def load(cls, run_dir, encoder_dir=None, input_size: int | None = None) -> "ProposalModel":
+    def load(cls, run_dir, encoder_dir=None, input_size: int | None = None,
+             work_size: int | None = None) -> "ProposalModel":
         """The proposal network of ``run_dir`` at the input size it was trained at (a
-        checkpoint from before that setting: 128); ``input_size`` overrides it (the
-        network is fully convolutional; features then shift, see :func:`stored_config`).
-        With ``encoder_dir``, that object encoder's embedding is added to the features
-        pooled from the network's maps."""
+        checkpoint from before that setting: 128), with the inference settings its
+        checkpoint names (:func:`tune_inference`); ``input_size`` / ``work_size``
+        override both (the network is fully convolutional, but its features shift with
+        the input size). With ``encoder_dir``, that object encoder's embedding is added
+        to the features pooled from the network's maps."""
         ckpt = checkpoint.load(Path(run_dir) / f"{CHECKPOINT}.pt")
         net = pn.build_net()
         net.load_state_dict(ckpt["model"])
@@ -178,8 +180,10 @@ class ProposalModel:
         if encoder_dir is not None:
             from ecl_agent.object_encoder import load_encoder
             encoder = load_encoder(encoder_dir)
-        size = stored_config(ckpt).input_size if input_size is None else input_size
-        return cls(net, ckpt.get("config"), encoder, descriptor_identity(encoder_dir), size)
+        tuned = inference_settings(ckpt, Path(run_dir) / f"{CHECKPOINT}.pt")
+        size = input_size or tuned.get("input_size") or stored_config(ckpt).input_size
+        return cls(net, ckpt.get("config"), encoder, descriptor_identity(encoder_dir), size,
+                   work_size or tuned.get("work_size"))
 
     @torch.no_grad()
     def _forward(self, rgb: np.ndarray) -> tuple[dict, torch.Tensor]:
@@ -260,6 +264,35 @@ class ProposalModel:
         features = self._describe(rgb, masks, out, torch.from_numpy(labels.astype(np.int64)),
                                   rgb_grid)
         return Proposals(masks, np.ones(n, np.float32), features)
+
+
+INFERENCE_SETTINGS = ("input_size", "work_size")
+
+
+def inference_settings(ckpt: dict, path) -> dict:
+    """The checkpoint's ``inference`` entry (settings that change how a trained network
+    is run, not the network), its keys checked against :data:`INFERENCE_SETTINGS`."""
+    tuned = dict(ckpt.get("inference") or {})
+    unknown = sorted(set(tuned) - set(INFERENCE_SETTINGS))
+    if unknown:
+        raise ValueError(f"{path}: unknown inference settings {unknown}; expected some of "
+                         f"{list(INFERENCE_SETTINGS)}")
+    return tuned
+
+
+def tune_inference(run_dir, out_dir, **settings) -> Path:
+    """Write ``run_dir``'s network to ``out_dir`` with inference ``settings``
+    (``input_size``, ``work_size``) stored in its checkpoint, so that every loader
+    (agent, evaluation, concept training) runs it so; checked by building the model.
+    Training into ``out_dir`` again drops them."""
+    src = Path(run_dir) / f"{CHECKPOINT}.pt"
+    ckpt = checkpoint.load(src)
+    tuned = {**inference_settings(ckpt, src), **inference_settings({"inference": settings}, src)}
+    size = tuned.get("input_size") or stored_config(ckpt).input_size
+    ProposalModel(pn.build_net(), input_size=size, work_size=tuned.get("work_size"))
+    out = Path(out_dir) / f"{CHECKPOINT}.pt"
+    checkpoint.save(out, {**ckpt, "inference": tuned})
+    return out
 
 
 def descriptor_identity(encoder_dir=None) -> dict:

@@ -146,3 +146,24 @@ def test_pixels_are_grouped_at_least_at_the_input_size():
     assert ProposalModel(pn.build_net(), input_size=256, work_size=300).work_size == 300
     with pytest.raises(ValueError, match="work_size"):
         ProposalModel(pn.build_net(), work_size=0)
+
+
+def test_inference_settings_stored_with_a_trained_network(tmp_path):
+    from ecl_agent.proposals import tune_inference
+    cfg = ProposalConfig(steps=1, batch_size=1, input_size=64)
+    train_proposals(None, tmp_path / "a", cfg, progress=False, cache=frames(2, 64))
+    tune_inference(tmp_path / "a", tmp_path / "b", work_size=300)
+    tuned = ProposalModel.load(tmp_path / "b")
+    assert (tuned.input_size, tuned.work_size) == (64, 300)
+    plain = ProposalModel.load(tmp_path / "a")
+    assert (plain.input_size, plain.work_size) == (64, 160)
+    for k, v in plain.net.state_dict().items():
+        assert torch.equal(v, tuned.net.state_dict()[k]), k
+    assert ProposalModel.load(tmp_path / "b", work_size=200).work_size == 200
+    tune_inference(tmp_path / "b", tmp_path / "c", input_size=96)          # adds to them
+    assert (ProposalModel.load(tmp_path / "c").input_size,
+            ProposalModel.load(tmp_path / "c").work_size) == (96, 300)
+    with pytest.raises(ValueError, match="unknown inference settings"):
+        tune_inference(tmp_path / "a", tmp_path / "d", grid=3)
+    with pytest.raises(ValueError, match="work_size"):
+        tune_inference(tmp_path / "a", tmp_path / "d", work_size=-1)
