@@ -33,6 +33,47 @@ POLICY_TWINS = {"ecl-depth-policy": "ecl-depth", "ecl-oracle-policy": "ecl-oracl
 POLICY_DIR = "search_policy"
 
 
+# what each agent's training (or inference, for the oracle) used beyond the
+# demonstrations' frames, actions and program words: the results tables' last column.
+# Every learned ECL agent's proposal network is trained on class-agnostic instance masks,
+# as the paper's Mask R-CNN was; the object encoder (when the models have one) contrasts
+# views along instance ids.
+TRAINING = {
+    "ecl": "propagated recipe: instance-id tracker, GT instance masks; self-supervised depth",
+    "ecl-depth": "propagated recipe: instance-id tracker, GT instance masks; depth labels",
+    "ecl-paper-recipe": "paper's recipe: matching on predicted proposals; self-supervised depth",
+    "ecl-geometric": "propagated recipe: geometric tracker on predicted proposals (predicted "
+                     "depth, odometry); self-supervised depth",
+    "ecl-oracle": "GT depth and segmentation at inference",
+    "bc-et": "behaviour cloning: expert actions and interaction masks",
+    "expert": "privileged planner", "noop": "none", "random": "none",
+}
+POLICY_TRAINING = "; search policy: GT semantic maps of train scenes"
+ENCODER_TRAINING = "; object encoder: views contrasted along instance ids"
+
+
+def training_signal(name: str, models: str | Path | None = None) -> str:
+    """What agent ``name`` was trained with beyond the demonstrations (privileged signals
+    named); with ``models``, whether its concepts read the object encoder's features."""
+    base = POLICY_TWINS.get(name, name)
+    text = TRAINING.get(base, "unknown")
+    if base in CONCEPTS_DIR and models is not None and _uses_encoder(Path(models), base):
+        text += ENCODER_TRAINING
+    return text + (POLICY_TRAINING if name in POLICY_TWINS else "")
+
+
+def _uses_encoder(models: Path, name: str) -> bool:
+    """Whether the concepts of agent ``name`` in ``models`` were trained on the object
+    encoder's features (read from the checkpoint's descriptor; False when absent)."""
+    from ecl_agent.concept_model import CHECKPOINT
+    from ecl_agent.checkpoint import load
+    path = models / CONCEPTS_DIR[name] / f"{CHECKPOINT}.pt"
+    if not path.exists():
+        return False
+    descriptor = load(path).get("config", {}).get("descriptor") or {}
+    return "encoder" in str(descriptor.get("kind", ""))
+
+
 def _need(models: Path, sub: str) -> Path:
     path = Path(models) / sub
     if not path.is_dir():

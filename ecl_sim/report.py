@@ -72,22 +72,34 @@ def _gap(seen: dict, unseen: dict) -> str:
     return f"{100 * (seen['SR'] - unseen['SR']):+.2f}"
 
 
+def _training(*summaries: dict) -> str:
+    """What the agent was trained with (its provenance's ``run.training``, as the command
+    that evaluated it recorded it), "–" when no summary says."""
+    for s in summaries:
+        text = ((s.get("provenance") or {}).get("run") or {}).get("training")
+        if text:
+            return str(text)
+    return "–"
+
+
 def table1(results: dict) -> str:
     """Markdown: one row per agent, seen and unseen SR/GC/PLWSR/PLWGC (percent), the
-    seen-minus-unseen SR gap (points) and the episode counts."""
+    seen-minus-unseen SR gap (points), the episode counts and what the agent was trained
+    with (the privileged signals named)."""
     lines = []
     for seen, unseen in PAIRS:
         if not any(seen in r or unseen in r for r in results.values()):
             continue
         kind = seen.split("_")[0]
         lines += [f"**{kind}** | Seen SR | GC | PLWSR | PLWGC | Unseen SR | GC | PLWSR | PLWGC"
-                  " | SR seen − unseen | n seen / unseen",
-                  "|".join(["---"] * 11)]
+                  " | SR seen − unseen | n seen / unseen | trained with",
+                  "|".join(["---"] * 12)]
         for agent, by_split in results.items():
             s, u = by_split.get(seen, {}), by_split.get(unseen, {})
             cells = [_pct(s.get(c)) for c in COLUMNS] + [_pct(u.get(c)) for c in COLUMNS]
-            lines.append(" | ".join([agent] + cells + [_gap(s, u), f"{s.get('episodes', 0)} / "
-                                                                   f"{u.get('episodes', 0)}"]))
+            lines.append(" | ".join([agent] + cells + [
+                _gap(s, u), f"{s.get('episodes', 0)} / {u.get('episodes', 0)}",
+                _training(s, u)]))
         lines.append("")
     return "\n".join(lines)
 

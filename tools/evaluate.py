@@ -38,7 +38,7 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> dict:
-    from ecl_agent.registry import make_agent, model_dirs, require_models
+    from ecl_agent.registry import make_agent, model_dirs, require_models, training_signal
     from ecl_sim import report
     from ecl_sim.evaluation import evaluate
     from ecl_sim.provenance import provenance
@@ -49,7 +49,8 @@ def run(args) -> dict:
     require_models(args.agent, args.models)  # fail now, naming what is missing
     splits = args.split or list(DEFAULT_SPLITS)
     prov = provenance(splits, model_dirs(args.agent, args.models),
-                      run={"agent": args.agent, "fusion": args.fusion, "size": args.size})
+                      run={"agent": args.agent, "fusion": args.fusion, "size": args.size,
+                           "training": training_signal(args.agent, args.models)})
     results = {}
     printed = []
     for split in splits:

@@ -67,3 +67,19 @@ def test_the_geometric_tracker_agent_loads_its_own_concepts(tmp_path):
     (tmp_path / "concepts_geometric").mkdir()
     assert set(model_dirs("ecl-geometric", tmp_path)) == {
         "parser", "depth", "proposals", "concepts_geometric"}
+
+
+def test_every_agent_says_what_it_was_trained_with(tmp_path):
+    """The results tables' last column: named for every agent, the search policy's ground
+    truth added to its twins, the object encoder's instance ids when its concepts use it."""
+    from ecl_agent.checkpoint import save
+    from ecl_agent.registry import AGENTS, training_signal
+    for name in AGENTS:
+        assert training_signal(name) != "unknown", name
+    assert "GT semantic maps" in training_signal("ecl-depth-policy")
+    assert "depth labels" in training_signal("ecl-depth-policy")
+    (tmp_path / "concepts").mkdir()
+    save(tmp_path / "concepts" / "concepts.pt",
+         {"model": {}, "config": {"descriptor": {"kind": "pooled+encoder"}}})
+    assert "object encoder" in training_signal("ecl", tmp_path)
+    assert "object encoder" not in training_signal("ecl-geometric", tmp_path)  # none there

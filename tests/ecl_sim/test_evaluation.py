@@ -124,10 +124,11 @@ def test_sweep_resumes_and_reports(tmp_path):
     results = report.merge_results(tmp_path / "results.json", "expert", "valid_seen", s2)
     table = report.table1(results)
     assert "expert | 100.00 | 100.00 | 100.00 | 100.00 | – " in table
-    assert table.splitlines()[2].split(" | ")[-2] == "–"     # no unseen split: no gap
+    assert table.splitlines()[2].split(" | ")[-3] == "–"     # no unseen split: no gap
     both = {"a": {"valid_seen": {"SR": 0.5, "episodes": 4},
-                  "valid_unseen": {"SR": 0.75, "episodes": 4}}}
-    assert "| -25.00 | 4 / 4" in report.table1(both)
+                  "valid_unseen": {"SR": 0.75, "episodes": 4,
+                                   "provenance": {"run": {"training": "GT masks"}}}}}
+    assert "| -25.00 | 4 / 4 | GT masks" in report.table1(both)
     assert report.plot(results, tmp_path / "plots")[0].stat().st_size > 1000
     (out / "valid_seen" / "0001.json").write_text("{truncated")
     with pytest.raises(ValueError, match="0001.json"):
