@@ -13,7 +13,8 @@ every cell is within a metre of a spot it starts a new sweep). It stops after
 The trajectory is recorded as ALFRED-sized frames: ``rgb``, ``odometry`` (what every
 answerer may use), and, for the oracle only, ground-truth ``depth``, ``instance`` and
 the instance-class table; the privileged world ``pose`` is kept for diagnostics. It is
-cached as one compressed ``.npz`` per scene, written atomically, so a second answerer,
+cached as one compressed ``.npz`` per scene (a folder per split, steps and size),
+written atomically, so a second answerer,
 or a resumed run, reuses it.
 
 Example:
@@ -189,8 +190,11 @@ def explore(env, spec, steps: int = STEPS) -> Exploration:
 
 # --- the cache ------------------------------------------------------------------------
 
-def cache_path(root: str | Path, split: str, scene_id: str) -> Path:
-    return Path(root) / split / f"{scene_id}.npz"
+def cache_path(root: str | Path, split: str, scene_id: str, steps: int = STEPS,
+               size: int = SIZE) -> Path:
+    """Where a scene's exploration is cached: one folder per (split, steps, size), so
+    other settings never overwrite it."""
+    return Path(root) / f"{split}_{int(steps)}steps_{int(size)}px" / f"{scene_id}.npz"
 
 
 def _meta(ex: Exploration, steps: int, size: int) -> dict:
@@ -247,7 +251,7 @@ def ensure(root: str | Path, split: str, scene_ids, steps: int = STEPS, size: in
     their paths. ``progress(k, n, scene_id)`` is called before each scene."""
     from ecl_sim.splits import load_scene
     scene_ids = list(scene_ids)
-    paths = [cache_path(root, split, s) for s in scene_ids]
+    paths = [cache_path(root, split, s, steps, size) for s in scene_ids]
     todo = [(s, p) for s, p in zip(scene_ids, paths) if not _valid(p, steps, size)]
     if todo:
         own = env is None

@@ -241,6 +241,9 @@ def run(args) -> dict:
     agents = _agents(args)
     questions = first_questions(args.split, args.questions)
     scenes = list(dict.fromkeys(q.scene_id for q in questions))
+    for agent in agents:  # refuse another run's records before exploring anything
+        for k, q in enumerate(questions):
+            _read_record(_record_path(out, agent, args.split, k), _identity(q, args))
     root = Path(args.cache) if args.cache else out / "frames"
     _say(args, f"{len(questions)} questions in {len(scenes)} scenes of {args.split}; "
                f"exploration frames in {root}")

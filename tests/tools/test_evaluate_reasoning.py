@@ -38,7 +38,8 @@ def test_one_json_line_per_agent_with_the_figures(first_run, capsys):
 
 def test_a_rerun_reuses_the_records_and_frames(first_run, capsys):
     rec = first_run / "ecl-oracle" / "valid_seen" / "0000.json"
-    frames = sorted((first_run / "frames" / "valid_seen").glob("*.npz"))
+    frames = sorted((first_run / "frames").glob("valid_seen_*/*.npz"))
+    assert frames
     stamps = [p.stat().st_mtime_ns for p in [rec, *frames]]
     assert main(TINY + ["--out", str(first_run)]) == 0
     assert [p.stat().st_mtime_ns for p in [rec, *frames]] == stamps
