@@ -27,12 +27,15 @@ from tools.config_flags import flag, to_argv
 # steps measured 53.6 % grounding against 55.8 %).
 # The object encoder (crops; contrast between views plus program words along the instance
 # id) adds to the propagated recipe's features; the paper's recipe (concepts_paper, agent
-# ecl-paper-recipe) trains beside it on pooled features, and the end-to-end baseline (bc,
+# ecl-paper-recipe) trains beside it on pooled features, the propagated recipe with the
+# geometric tracker (concepts_geometric, agent ecl-geometric) on the same features as the
+# shipped one, and the end-to-end baseline (bc,
 # agent bc-et) on the same demonstrations, at the paper budget only.
 DEMO_STEPS = {"parser": 300, "depth": 400, "depth_supervised": 300, "proposals": 800,
               "encoder": 300, "concepts": 500}
 PAPER_STEPS = {"parser": 1500, "depth": 6000, "depth_supervised": 6000, "proposals": 6000,
-               "encoder": 1500, "concepts": 500, "concepts_paper": 1500, "bc": 2400}
+               "encoder": 1500, "concepts": 500, "concepts_paper": 1500,
+               "concepts_geometric": 500, "bc": 2400}
 BUDGETS = {"demo": DEMO_STEPS, "paper": PAPER_STEPS}
 
 
@@ -142,6 +145,13 @@ def _plan(data: Path, out: Path, steps: dict) -> list[tuple[str, str, list[str],
         plan.append(("concepts_paper", "concepts", ["--recipe", "paper"] + _paths(
             data=data, out=out / "concepts_paper", proposals_dir=out / "proposals")
             + to_argv(s["concepts_paper"]), ("proposals",)))
+    if "concepts_geometric" in s:   # the propagated recipe's ablation: no instance ids
+        plan.append(("concepts_geometric", "concepts", ["--recipe", "propagated",
+                                                        "--association", "geometric"]
+                     + _paths(data=data, out=out / "concepts_geometric",
+                              proposals_dir=out / "proposals", encoder_dir=out / "encoder",
+                              depth_dir=out / "depth") + to_argv(s["concepts_geometric"]),
+                     ("depth", "proposals", "encoder")))
     if "bc" in s:   # the end-to-end baseline (ecl_baselines/bc): OUT/bc_et, no ECL module
         plan.append(("bc_et", "bc", _paths(data=data, out=out) + to_argv(s["bc"]), ()))
     return plan
@@ -165,6 +175,7 @@ def module_settings(steps: dict) -> dict[str, dict]:
     classes = {"depth": DepthConfig, "depth_supervised": DepthConfig,
                "proposals": ProposalConfig, "encoder": EncoderConfig,
                "concepts": RECIPES["propagated"], "concepts_paper": RECIPES["paper"],
+               "concepts_geometric": RECIPES["propagated"],
                "bc": BCConfig}
     for name, values in settings.items():
         cls = classes.get(name)

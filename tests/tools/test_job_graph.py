@@ -84,6 +84,10 @@ def test_train_all_waits_concepts_and_prior_for_the_models_they_read():
     assert set(paper["concepts_paper"]) == {"proposals"}   # the paper's recipe: no tracker
     argv = {name: a for name, _, a, _ in _plan(Path("D"), Path("O"), budget_steps("paper", 1.0))}
     assert "--encoder-dir" in argv["concepts"] and "--encoder-dir" not in argv["concepts_paper"]
+    # the geometric tracker's ablation: the shipped recipe's inputs, predicted proposals
+    assert set(paper["concepts_geometric"]) == {"depth", "proposals", "encoder"}
+    assert argv["concepts_geometric"][:4] == ["--recipe", "propagated", "--association",
+                                              "geometric"]
     # the end-to-end baseline: paper budget only, on the same data, waiting for nothing
     assert "bc_et" not in plan and paper["bc_et"] == ()
     assert argv["bc_et"][:4] == ["--data", "D", "--out", "O"] and "--batch" in argv["bc_et"]
