@@ -17,8 +17,9 @@ frame as the ECL agent feeds it: the pose dead-reckoned from odometry
   surfaces seen apart (its top and side) may count twice.
 
 :func:`evidence` computes, once per (map, class), the exist score and the count at every
-threshold of :data:`COUNT_GRID` and merge radius of :data:`MERGE_GRID`, so thresholds can be chosen afterwards
-(:func:`calibrate`, on a validation split) without rebuilding the maps.
+threshold of :data:`COUNT_GRID` and merge radius of :data:`MERGE_GRID`, so thresholds
+can be chosen afterwards (:func:`calibrate`, on a validation split) without rebuilding
+the maps.
 
 Example (a scripted map: two apples far apart, then a third near the first):
     >>> import numpy as np
@@ -33,8 +34,6 @@ Example (a scripted map: two apples far apart, then a third near the first):
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-
-import numpy as np
 
 from ecl_agent.semantic_map import MapConfig, SemanticMap
 

@@ -54,7 +54,8 @@ def test_sensors_views_hold_no_ground_truth(cached):
     assert set(e.view(0)) == {"rgb", "odometry", "last_action_success"}
     with pytest.raises(ex.ExplorationError, match="oracle=True"):
         e.view(0, oracle=True)
-    assert {"depth", "instance", "instance_classes"} <= set(ex.load(path, oracle=True).view(0, True))
+    oracle = ex.load(path, oracle=True).view(0, oracle=True)
+    assert {"depth", "instance", "instance_classes"} <= set(oracle)
 
 
 def test_a_cache_is_reused_and_a_bad_one_is_named(cached, tmp_path):

@@ -9,7 +9,8 @@ import pytest
 
 from tools.cli import main
 
-TINY = ["evaluate-reasoning", "--split", "valid_seen", "--questions", "4", "--steps", "8", "--size", "48",
+TINY = ["evaluate-reasoning", "--split", "valid_seen", "--questions", "4", "--steps", "8",
+        "--size", "48",
         "--agent", "random", "--agent", "ecl-oracle", "--no-progress", "--json"]
 
 
