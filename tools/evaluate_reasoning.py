@@ -14,7 +14,8 @@ Answerers (``--agent``, repeatable; default all):
 * ``random``: answers drawn from the train split's answer prior, seeded per question.
 
 Each answer is one JSON record ``D/<agent>/<split>/NNNN.json`` (resumed; a record of
-another question, questions version or exploration is refused, naming the file). The
+another question, questions version, exploration or trained models is refused, naming
+the file). The
 map answerers' records keep the map's evidence, so their thresholds are applied at the
 end: ``--calibrate`` chooses them on this split (valid splits only) and writes
 ``D/calibration.json``; other runs read it (else the defaults, reported as such).
@@ -64,12 +65,31 @@ def _say(args, text: str) -> None:
 
 # --- records --------------------------------------------------------------------------
 
-def _identity(q, args) -> dict:
+def models_id(agent: str, models) -> str | None:
+    """A fingerprint of the trained modules ``agent`` answers with (the sha256 of their
+    directories' hashes), or None for the answerers that load none."""
+    import hashlib
+
+    from ecl_agent.registry import CONCEPTS_DIR, DEPTH_DIR, ENCODER_DIR
+    from ecl_sim.provenance import directory_hash
+    if agent == "ecl":
+        subs = [DEPTH_DIR["ecl"], "proposals", CONCEPTS_DIR["ecl"]]
+        subs += [ENCODER_DIR] if (Path(models) / ENCODER_DIR).is_dir() else []
+    elif agent == "video":
+        subs = ["video"]
+    else:
+        return None
+    joined = "".join(f"{sub}:{directory_hash(Path(models) / sub)}\n" for sub in subs)
+    return hashlib.sha256(joined.encode()).hexdigest()[:16]
+
+
+def _identity(q, args, models: str | None) -> dict:
+    """What a record must agree on to be reused (``models``: :func:`models_id`)."""
     from ecl_sim.exploration import EXPLORATION_VERSION
     from ecl_sim.questions import QUESTIONS_VERSION
     return {"qid": q.qid, "text": q.text, "questions_version": QUESTIONS_VERSION,
             "exploration_version": EXPLORATION_VERSION, "steps": int(args.steps),
-            "size": int(args.size)}
+            "size": int(args.size), "models": models}
 
 
 def _record_path(out: Path, agent: str, split: str, k: int) -> Path:
@@ -157,12 +177,13 @@ def _agents(args) -> list[str]:
     return agents
 
 
-def _sweep(agent, args, questions, frames, out) -> list[dict]:
-    """Every question's record for ``agent`` (computed where missing)."""
+def _sweep(agent, args, questions, frames, out, mid) -> list[dict]:
+    """Every question's record for ``agent`` (computed where missing; ``mid``: its
+    :func:`models_id`)."""
     records: list[dict | None] = []
     for k, q in enumerate(questions):
         records.append(_read_record(_record_path(out, agent, args.split, k),
-                                    _identity(q, args)))
+                                    _identity(q, args, mid)))
     todo = [k for k, r in enumerate(records) if r is None]
     if not todo:
         return records
@@ -188,7 +209,7 @@ def _sweep(agent, args, questions, frames, out) -> list[dict]:
         else:
             answers = [{"prediction": random_answer(q, prior)} for q in qs]
         for k, q, a in zip(ks, qs, answers):
-            rec = {**_identity(q, args), "kind": q.kind, "cls": q.cls, "answer": q.answer,
+            rec = {**_identity(q, args, mid), "kind": q.kind, "cls": q.cls, "answer": q.answer,
                    "scene_id": q.scene_id, **a}
             _write_record(_record_path(out, agent, args.split, k), rec)
             records[k] = rec
@@ -241,9 +262,11 @@ def run(args) -> dict:
     agents = _agents(args)
     questions = first_questions(args.split, args.questions)
     scenes = list(dict.fromkeys(q.scene_id for q in questions))
+    mids = {agent: models_id(agent, args.models) for agent in agents}
     for agent in agents:  # refuse another run's records before exploring anything
         for k, q in enumerate(questions):
-            _read_record(_record_path(out, agent, args.split, k), _identity(q, args))
+            _read_record(_record_path(out, agent, args.split, k),
+                         _identity(q, args, mids[agent]))
     root = Path(args.cache) if args.cache else out / "frames"
     _say(args, f"{len(questions)} questions in {len(scenes)} scenes of {args.split}; "
                f"exploration frames in {root}")
@@ -252,7 +275,7 @@ def run(args) -> dict:
     frames = dict(zip(scenes, paths))
     results = []
     for agent in agents:
-        records = _sweep(agent, args, questions, frames, out)
+        records = _sweep(agent, args, questions, frames, out, mids[agent])
         th = _thresholds(agent, records, args, out) if agent in MAP_AGENTS else None
         results.append(_summary(agent, args.split, records, th))
     from ecl_sim.files import write_text_atomic

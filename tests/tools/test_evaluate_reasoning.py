@@ -67,3 +67,26 @@ def test_video_is_skipped_with_a_message_without_a_model(tmp_path, capsys):
     out = capsys.readouterr()
     assert "skipping video" in out.err and "ecl train video" in out.err
     assert [json.loads(s)["agent"] for s in out.out.splitlines()] == ["random"]
+
+
+def test_video_answers_and_a_retrained_model_is_not_mistaken_for_the_old(tmp_path, capsys):
+    import torch
+
+    from ecl_baselines.video.config import VideoConfig
+    from ecl_baselines.video.train import fit
+    cfg = VideoConfig(image_size=16, frames=4, widths=(8, 8, 16, 16), hidden=16, steps=2,
+                      batch=4, checkpoint_every=1000)
+    data = {"clips": torch.zeros(2, 4, 3, 16, 16, dtype=torch.uint8),
+            "scene": torch.tensor([0, 1]), "kind": torch.tensor([0, 1]),
+            "label": torch.tensor([1, 2]), "question": torch.randn(2, 384), "scenes": 2}
+    models = tmp_path / "models"
+    fit(data, models / "video", cfg, "test", progress=False, until=1)
+    argv = ["evaluate-reasoning", "--split", "valid_seen", "--questions", "2", "--steps", "4",
+            "--size", "32", "--agent", "video", "--models", str(models),
+            "--out", str(tmp_path / "out"), "--no-progress", "--json"]
+    assert main(argv) == 0
+    [line] = [json.loads(s) for s in capsys.readouterr().out.splitlines()]
+    assert line["agent"] == "video" and line["n_exist"] + line["n_count"] == 2
+    fit(data, models / "video", cfg, "test", progress=False)  # one more step: other weights
+    assert main(argv) == 2
+    assert "models" in capsys.readouterr().err
