@@ -1,9 +1,10 @@
-"""``BCAgent``: the trained policy behind the benchmark's agent protocol
+"""``BCAgent``: the trained policy (either architecture) behind the benchmark's agent protocol
 (:mod:`ecl_sim.agent`), access ``sensors`` (it reads ``rgb`` only).
 
 On ``reset`` it encodes the instruction (goal, then the steps) once; on each ``act`` it
-encodes the new frame (resized to the policy's side), runs the causal transformer over
-the last ``max_frames`` time steps and takes the most likely action (greedy: its actions
+encodes the new frame (resized to the policy's side), runs the policy (E.T.'s causal
+transformer, or Seq2Seq's decoder from its start state) over the last ``max_frames`` time
+steps and takes the most likely action (greedy: its actions
 depend on nothing but the episode). For an interaction, the pointer's best cell becomes
 a pixel mask of the full frame (:func:`ecl_baselines.bc.masks.cell_mask`).
 
@@ -21,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ecl_baselines.bc.checkpoint import load_policy
+from ecl_baselines.bc.checkpoint import CheckpointError, checkpoint_path, load_policy
 from ecl_baselines.bc.frames import resize_frame, to_tensor
 from ecl_baselines.bc.language import InstructionTokens, instruction_text
 from ecl_baselines.bc.masks import cell_mask
@@ -85,6 +86,13 @@ class BCAgent:
 
 
 def load_agent(model_dir: str | Path, name: str = "bc-et") -> BCAgent:
-    """The agent of the policy in ``model_dir`` (``policy.pt``)."""
+    """The agent of the policy in ``model_dir`` (``policy.pt``); agent ``bc-<arch>``
+    refuses a policy of another architecture (:class:`CheckpointError`)."""
     model, cfg, _ = load_policy(model_dir)
+    want = name.split("-", 1)[1] if name.startswith("bc-") else cfg.arch
+    if want != cfg.arch:
+        raise CheckpointError(checkpoint_path(model_dir),
+                              f"holds a policy of arch {cfg.arch!r}, but agent {name!r} "
+                              f"runs {want!r} policies; train one with `ecl train bc "
+                              f"--arch {want}`")
     return BCAgent(model, cfg, InstructionTokens(cfg.max_tokens), name=name)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, fields
 
-ARCHS: tuple[str, ...] = ("et",)
+ARCHS: tuple[str, ...] = ("et", "seq2seq")
 
 
 def _field(default, help: str, **metadata):
@@ -14,12 +14,14 @@ def _field(default, help: str, **metadata):
 
 @dataclass(frozen=True)
 class BCConfig:
-    """Every setting of the E.T.-style policy and of its training."""
+    """Every setting of the policies (E.T.-style ``et``, ALFRED's ``seq2seq``) and of their
+    training; ``heads``, ``layers`` and ``ff_dim`` are the transformer's (``et`` only),
+    ``progress_weight`` the progress monitor's (``seq2seq`` only)."""
 
     arch: str = _field("et", f"architecture, one of {', '.join(ARCHS)}", choices=ARCHS)
     image_size: int = _field(64, "frames are resized to this side, pixels (the CNN input)")
     widths: tuple = _field((16, 32, 64, 128), "CNN channels of the four stride-2 stages")
-    d_model: int = _field(128, "transformer width")
+    d_model: int = _field(128, "width of the policy (transformer, or LSTM state)")
     heads: int = _field(4, "attention heads")
     layers: int = _field(2, "transformer layers")
     ff_dim: int = _field(256, "transformer feed-forward width")
@@ -32,6 +34,7 @@ class BCConfig:
     lr: float = _field(1e-3, "AdamW peak learning rate (warm-up, then cosine)")
     weight_decay: float = _field(0.01, "AdamW weight decay")
     mask_weight: float = _field(1.0, "weight of the pointer loss beside the action loss")
+    progress_weight: float = _field(0.2, "weight of the progress monitor's MSE (seq2seq)")
     jitter: float = _field(0.1, "colour jitter of training frames (0: none)")
     checkpoint_every: int = _field(250, "steps between checkpoints")
     seed: int = _field(0, "random seed (initialisation, batches, augmentation)")
@@ -49,6 +52,9 @@ class BCConfig:
         if self.image_size % 16:
             raise ValueError(f"bc config: image_size must be a multiple of 16, "
                              f"got {self.image_size}")
+        if self.arch == "seq2seq" and self.d_model % 2:
+            raise ValueError(f"bc config: seq2seq needs an even d_model (two LSTM "
+                             f"directions), got {self.d_model}")
         if self.d_model % self.heads:
             raise ValueError(f"bc config: d_model {self.d_model} is not divisible by "
                              f"heads {self.heads}")

@@ -1,8 +1,15 @@
-"""The E.T.-style policy: a small CNN per frame, one causal transformer over the
-instruction's tokens, the frames and the past actions, and two heads (the next action;
-for an interaction, a pointer over a grid of cells of the current frame).
+"""The policies: a small CNN per frame (:class:`FrameEncoder`, shared by both) and either
+the E.T.-style causal transformer (:class:`ETPolicy`, ``et``) or ALFRED's Seq2Seq
+(:class:`Seq2SeqPolicy`, ``seq2seq``, in :mod:`.seq2seq`); two heads each (the next
+action; for an interaction, a pointer over a grid of cells of the current frame).
 
-Sequence layout, per episode: ``L`` instruction tokens, then one token per time step
+Every policy has one interface, which training, the agent and the checkpoint share:
+``forward(lang, lang_pad, frame_vecs, prev_actions, time_pad) -> [B, T, d]``,
+``action_logits(hidden)``, ``pointer_logits(hidden, pointer_feats)`` and ``.frames``
+(its :class:`FrameEncoder`); a policy with a progress monitor also has
+``progress(hidden) -> [B, T]`` in (0, 1).
+
+E.T.'s sequence layout, per episode: ``L`` instruction tokens, then one token per time step
 ``t`` = the frame seen at ``t`` + the action taken before it (a start symbol at ``t = 0``)
 + a learned time position. Instruction tokens attend to one another only; time step ``t``
 attends to every instruction token and to time steps ``0..t`` (causal). The output at
@@ -13,54 +20,14 @@ from __future__ import annotations
 
 import torch
 from torch import nn
-from torch.nn import functional as F
 
 from ecl_baselines.bc.config import BCConfig
+from ecl_baselines.bc.frame_encoder import N_ACTIONS, START, FrameEncoder
 from ecl_baselines.bc.language import TOKEN_DIM
-from ecl_sim.actions import ACTIONS
+from ecl_baselines.bc.seq2seq import Seq2SeqPolicy
 
-N_ACTIONS = len(ACTIONS)
-START = N_ACTIONS  # the "previous action" of the first time step
-
-
-def _conv(cin: int, cout: int, k: int, stride: int) -> nn.Sequential:
-    return nn.Sequential(nn.Conv2d(cin, cout, k, stride, k // 2), nn.GroupNorm(8, cout),
-                         nn.ReLU(inplace=True))
-
-
-class FrameEncoder(nn.Module):
-    """[N, 3, S, S] in [-1, 1] -> a vector per frame [N, d] and the skip features the
-    pointer head reads (the input and strides 2, 4, 8)."""
-
-    def __init__(self, cfg: BCConfig):
-        super().__init__()
-        w1, w2, w3, w4 = cfg.widths
-        self.c1 = _conv(3, w1, 3, 2)
-        self.c2 = _conv(w1, w2, 3, 2)
-        self.c3 = _conv(w2, w3, 3, 2)
-        self.c4 = _conv(w3, w4, 3, 2)
-        side = cfg.image_size // 16
-        self.embed = nn.Sequential(nn.Flatten(), nn.Linear(w4 * side * side, cfg.d_model),
-                                   nn.LayerNorm(cfg.d_model))
-        p = cfg.pointer_dim
-        self.p0 = nn.Conv2d(3, p, 3, 1, 1)
-        self.p1, self.p2, self.p3 = nn.Conv2d(w1, p, 1), nn.Conv2d(w2, p, 1), nn.Conv2d(w3, p, 1)
-        self.p_out = nn.Conv2d(p, p, 1)
-
-    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, tuple]:
-        f1 = self.c1(x)
-        f2 = self.c2(f1)
-        f3 = self.c3(f2)
-        vec = self.embed(self.c4(f3))
-        return vec, (x, f1, f2, f3)
-
-    def pointer_features(self, skips: tuple) -> torch.Tensor:
-        """[K, pointer_dim, S, S] (one cell per input pixel) from the skips of K frames."""
-        x, f1, f2, f3 = skips
-        up = lambda t, like: F.interpolate(t, size=like.shape[-2:], mode="nearest")
-        f = self.p2(f2) + up(self.p3(f3), f2)
-        f = self.p1(f1) + up(f, f1)
-        return self.p_out(F.relu(self.p0(x) + up(f, x)))
+__all__ = ["ARCHITECTURES", "ETPolicy", "FrameEncoder", "N_ACTIONS", "START",
+           "Seq2SeqPolicy", "build_policy"]
 
 
 class ETPolicy(nn.Module):
@@ -123,7 +90,7 @@ class ETPolicy(nn.Module):
         return torch.einsum("kp,kpn->kn", q, pointer_feats.flatten(2)) / q.shape[-1] ** 0.5
 
 
-ARCHITECTURES = {"et": ETPolicy}
+ARCHITECTURES = {"et": ETPolicy, "seq2seq": Seq2SeqPolicy}
 
 
 def build_policy(cfg: BCConfig) -> nn.Module:

@@ -4,7 +4,8 @@ Each step draws ``batch`` whole demonstrations, runs the CNN on all their frames
 causal transformer over each, and minimises the cross-entropy of the demonstrated action
 at every time step plus ``mask_weight`` times the pointer's loss at interaction steps:
 ``-log`` of the probability mass on the cells the demonstration's mask covers (so any
-cell inside the target is right). AdamW, linear warm-up then cosine decay. A step's
+cell inside the target is right); a policy with a progress monitor (``seq2seq``) adds
+``progress_weight`` times the MSE of its predicted ``(t + 1) / T``. AdamW, linear warm-up then cosine decay. A step's
 batch, augmentation and dropout are seeded by ``(seed, step)``, so a run resumed from a
 checkpoint gives the weights of an uninterrupted one.
 """
@@ -59,7 +60,7 @@ def _jitter(x: torch.Tensor, amount: float, rng: np.random.Generator) -> torch.T
 def make_batch(demos: list[Demo], tokens: list[np.ndarray], picks, cfg: BCConfig,
                rng: np.random.Generator) -> dict:
     """Padded tensors for the demonstrations ``picks`` (indices into ``demos``)."""
-    frames, prev, actions, spans, masks, lang = [], [], [], [], [], []
+    frames, prev, actions, spans, masks, lang, done = [], [], [], [], [], [], []
     for b, k in enumerate(picks):
         d = demos[k]
         lo, hi = _window(len(d.actions), cfg.max_frames, rng)
@@ -67,6 +68,8 @@ def make_batch(demos: list[Demo], tokens: list[np.ndarray], picks, cfg: BCConfig
         prev.append(torch.from_numpy(d.prev_actions[lo:hi]))
         actions.append(torch.from_numpy(d.actions[lo:hi]))
         spans.append(hi - lo)
+        n = len(d.actions)
+        done.append(torch.arange(lo + 1, hi + 1, dtype=torch.float32) / n)
         for i, cells in zip(d.mask_frames, d.mask_cells):
             if lo <= i < hi:
                 masks.append((b, int(i) - lo, torch.from_numpy(cells.reshape(-1))))
@@ -77,19 +80,21 @@ def make_batch(demos: list[Demo], tokens: list[np.ndarray], picks, cfg: BCConfig
     lang_t = torch.zeros(b, l_max, lang[0].shape[1])
     prev_t = torch.zeros(b, t_max, dtype=torch.long)
     act_t = torch.full((b, t_max), -100, dtype=torch.long)
+    done_t = torch.zeros(b, t_max)
     for j in range(b):
         n = spans[j]
         time_pad[j, :n] = False
-        prev_t[j, :n], act_t[j, :n] = prev[j], actions[j]
+        prev_t[j, :n], act_t[j, :n], done_t[j, :n] = prev[j], actions[j], done[j]
         lang_t[j, :len(lang[j])] = lang[j]
         lang_pad[j, :len(lang[j])] = False
     return {"frames": torch.cat(frames), "spans": spans, "time_pad": time_pad,
             "prev": prev_t, "actions": act_t, "lang": lang_t, "lang_pad": lang_pad,
-            "masks": masks}
+            "masks": masks, "progress": done_t}
 
 
 def batch_losses(model, batch: dict) -> dict:
-    """Action and pointer losses (and the action accuracy) of one batch."""
+    """Action and pointer losses (and the action accuracy) of one batch, and the
+    progress monitor's where the model has one."""
     vecs, skips = model.frames(batch["frames"])
     b, t_max = batch["time_pad"].shape
     frame_vecs = vecs.new_zeros(b, t_max, vecs.shape[1])
@@ -104,6 +109,8 @@ def batch_losses(model, batch: dict) -> dict:
     valid = target >= 0
     acc = (logits.argmax(-1) == target)[valid].float().mean()
     out = {"action": loss_action, "accuracy": acc.detach()}
+    if hasattr(model, "progress"):
+        out["progress"] = F.mse_loss(model.progress(hidden)[valid], batch["progress"][valid])
     if batch["masks"]:
         rows = torch.tensor([int(starts[j]) + i for j, i, _ in batch["masks"]])
         feats = model.frames.pointer_features(tuple(s[rows] for s in skips))
@@ -168,6 +175,8 @@ def train_bc(data: str | Path, model_dir: str | Path, cfg: BCConfig, progress: b
         picks = rng.choice(len(demos), cfg.batch, replace=len(demos) < cfg.batch)
         losses = batch_losses(model, make_batch(demos, tokens, picks, cfg, rng))
         loss = losses["action"] + cfg.mask_weight * losses["pointer"]
+        if "progress" in losses:
+            loss = loss + cfg.progress_weight * losses["progress"]
         for group in opt.param_groups:
             group["lr"] = cfg.lr * lr_factor(step, cfg.steps)
         opt.zero_grad(set_to_none=True)

@@ -1,10 +1,12 @@
 """The key check of the baseline: a policy overfit on ONE demonstration, evaluated
 through the benchmark harness in that demonstration's scene and task, takes the same
 actions and its masks act on the same objects (so the episode succeeds). It exercises
-the model, the pointer-to-mask choice and the harness wiring together."""
+the model, the pointer-to-mask choice and the harness wiring together, for each
+architecture."""
 
 from __future__ import annotations
 
+import pytest
 import torch
 
 from ecl_baselines.bc.agent import load_agent
@@ -23,12 +25,14 @@ def _episode(data: dict) -> Episode:
                    int(data["goal_conditions"][1]))
 
 
-def test_overfit_policy_replays_its_demonstration(one_demo, tmp_path):
+@pytest.mark.parametrize("arch", ["et", "seq2seq"])
+def test_overfit_policy_replays_its_demonstration(one_demo, tmp_path, arch):
     torch.set_num_threads(1)
-    summary = train_bc(one_demo, tmp_path / "bc_et", tiny_config(), progress=False)
+    summary = train_bc(one_demo, tmp_path / f"bc_{arch}", tiny_config(arch=arch),
+                       progress=False)
     assert summary["accuracy"] == 1.0 and summary["pointer_accuracy"] == 1.0
     data = ds.load_trajectory(ds.trajectory_dirs(one_demo, "train")[0])
-    agent = load_agent(tmp_path / "bc_et")
+    agent = load_agent(tmp_path / f"bc_{arch}", name=f"bc-{arch}")
     env = HouseholdEnv(width=SIZE, height=SIZE)
     try:
         record = run_episode(env, agent, _episode(data))
