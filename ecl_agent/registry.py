@@ -15,7 +15,8 @@ from pathlib import Path
 
 AGENTS: tuple[str, ...] = ("ecl", "ecl-depth", "ecl-paper-recipe", "ecl-geometric",
                            "ecl-oracle", "expert",
-                           "noop", "random", "bc-et", "ecl-depth-policy", "ecl-oracle-policy")
+                           "noop", "random", "bc-et", "bc-seq2seq", "ecl-depth-policy",
+                           "ecl-oracle-policy")
 NO_MODELS: tuple[str, ...] = ("expert", "noop", "random")  # agents that load nothing
 DEPTH_DIR = {"ecl": "depth", "ecl-depth": "depth_supervised", "ecl-paper-recipe": "depth",
              "ecl-geometric": "depth"}
@@ -26,7 +27,7 @@ CONCEPTS_DIR = {"ecl": "concepts", "ecl-depth": "concepts", "ecl-paper-recipe": 
                 "ecl-geometric": "concepts_geometric"}
 ENCODER_DIR = "encoder"  # the object encoder, when the concepts were trained on its features
 # the end-to-end baselines (ecl_baselines.bc, `ecl train bc --out MODELS`): one directory each
-BC_DIRS = {"bc-et": "bc_et"}
+BC_DIRS = {"bc-et": "bc_et", "bc-seq2seq": "bc_seq2seq"}
 # twins that search with the learned policy (MODELS/search_policy, `ecl train search-policy`)
 # instead of the averaged-map prior; everything else is their base agent's
 POLICY_TWINS = {"ecl-depth-policy": "ecl-depth", "ecl-oracle-policy": "ecl-oracle"}
@@ -46,6 +47,7 @@ TRAINING = {
                      "depth, odometry); self-supervised depth",
     "ecl-oracle": "GT depth and segmentation at inference",
     "bc-et": "behaviour cloning: expert actions and interaction masks",
+    "bc-seq2seq": "behaviour cloning: expert actions and interaction masks",
     "expert": "privileged planner", "noop": "none", "random": "none",
 }
 POLICY_TRAINING = "; search policy: GT semantic maps of train scenes"
