@@ -117,7 +117,8 @@ def add_perception_arguments(p) -> None:
 
 def add_agent_arguments(p) -> None:
     p.add_argument("--models", required=True)
-    p.add_argument("--agent", default="ecl", choices=["ecl", "ecl-depth", "ecl-oracle", "bc-et"])
+    p.add_argument("--agent", default="ecl",
+                   choices=["ecl", "ecl-depth", "ecl-oracle", "bc-et", "bc-seq2seq"])
     p.add_argument("--episodes", type=int, default=1)
     p.add_argument("--size", type=int, default=160)
     p.add_argument("--max-steps", type=int, default=200)
