@@ -170,7 +170,15 @@ def add_bench_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--n", type=int, default=256, help="instructions to time batched")
     p.add_argument("--single", type=int, default=64, help="instructions to time one by one")
     p.add_argument("--batch-size", type=int, default=32)
+    _add_fallback_flag(p)
     p.add_argument("--json", action="store_true")
+
+
+def _add_fallback_flag(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--neighbour-fallback", action=argparse.BooleanOptionalAction, default=False,
+                   help="rewrite words outside the training vocabulary to the seen word the "
+                        "pretrained encoder surely places nearest (ecl_agent.neighbours) "
+                        "before parsing (default off)")
 
 
 HELD_OUT_SPLITS = ("valid_unseen", "test_unseen")  # generated with the unseen phrasings
@@ -188,7 +196,7 @@ def run_bench(args) -> dict:
 
     from ecl_agent.parser import ParserModel
     _threads()
-    model = ParserModel.load(args.model)
+    model = ParserModel.load(args.model, neighbours=args.neighbour_fallback)
     texts = [e["text"] for e in held_out_examples(args.model, max(args.n, args.single))]
     singles, batch = texts[:args.single], texts[:args.n]
     model.parse_batch(texts[:args.batch_size], batch_size=args.batch_size)  # warm-up
@@ -223,10 +231,7 @@ def add_eval_arguments(p: argparse.ArgumentParser) -> None:
                         "valid_unseen; test_unseen only when named)")
     p.add_argument("--human", default=None, help="human set JSON (default: the shared one)")
     p.add_argument("--report", default=None, help="write the full report (failures) here")
-    p.add_argument("--neighbour-fallback", action=argparse.BooleanOptionalAction, default=False,
-                   help="rewrite words outside the training vocabulary to the seen word the "
-                        "pretrained encoder surely places nearest (ecl_agent.neighbours) "
-                        "before parsing (default off)")
+    _add_fallback_flag(p)
     p.add_argument("--neighbours", action="store_true",
                    help="also print what the pretrained encoder knows: the nearest seen "
                         "phrase of every unseen-only noun phrase, its cosine and margin")
