@@ -1,13 +1,14 @@
 """Behaviour cloning of the policy on demonstrations, resumable.
 
 Each step draws ``batch`` whole demonstrations, runs the CNN on all their frames, the
-causal transformer over each, and minimises the cross-entropy of the demonstrated action
-at every time step plus ``mask_weight`` times the pointer's loss at interaction steps:
-``-log`` of the probability mass on the cells the demonstration's mask covers (so any
-cell inside the target is right); a policy with a progress monitor (``seq2seq``) adds
-``progress_weight`` times the MSE of its predicted ``(t + 1) / T``. AdamW, linear warm-up then cosine decay. A step's
-batch, augmentation and dropout are seeded by ``(seed, step)``, so a run resumed from a
-checkpoint gives the weights of an uninterrupted one.
+policy (causal transformer or Seq2Seq decoder) over each, and minimises the cross-entropy
+of the demonstrated action at every time step plus ``mask_weight`` times the pointer's
+loss at interaction steps: ``-log`` of the probability mass on the cells the
+demonstration's mask covers (so any cell inside the target is right). A policy with a
+progress monitor (``seq2seq``) adds ``progress_weight`` times the MSE of its predicted
+share of the demonstration done, ``(t + 1) / T``. AdamW, linear warm-up then cosine
+decay. A step's batch, augmentation and dropout are seeded by ``(seed, step)``, so a
+run resumed from a checkpoint gives the weights of an uninterrupted one.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Checkpoints: config + format version stored; bad files, other formats, other versions
-and unknown architectures are refused naming the file; a resumed run equals an
-uninterrupted one."""
+and unknown architectures are refused naming the file, and so is one architecture's
+checkpoint read as the other's; a resumed run equals an uninterrupted one (each arch)."""
 
 from __future__ import annotations
 
@@ -62,6 +62,29 @@ def test_weights_of_another_shape_are_refused(tmp_path):
         ckpt.load_policy(tmp_path)
 
 
+def test_one_archs_weights_are_refused_as_the_others(tmp_path):
+    payload = _payload(tiny_config(arch="et"))
+    payload["arch"], payload["config"] = "seq2seq", tiny_config(arch="seq2seq").to_dict()
+    ckpt.save(tmp_path, payload)
+    with pytest.raises(ckpt.CheckpointError, match="weights do not fit the seq2seq architecture"):
+        ckpt.load_policy(tmp_path)
+    payload = _payload(tiny_config(arch="seq2seq"))
+    payload["arch"], payload["config"] = "et", tiny_config(arch="et").to_dict()
+    ckpt.save(tmp_path, payload)
+    with pytest.raises(ckpt.CheckpointError, match="weights do not fit the et architecture"):
+        ckpt.load_policy(tmp_path)
+
+
+def test_an_agent_refuses_a_policy_of_the_other_arch(tmp_path):
+    from ecl_agent.registry import make_agent
+    ckpt.save(tmp_path / "bc_seq2seq", _payload(tiny_config(arch="et")))
+    with pytest.raises(ckpt.CheckpointError, match=r"bc_seq2seq/policy\.pt: holds a policy of "
+                       r"arch 'et', but agent 'bc-seq2seq' runs 'seq2seq' policies"):
+        make_agent("bc-seq2seq", tmp_path)
+    ckpt.save(tmp_path / "bc_seq2seq", _payload(tiny_config(arch="seq2seq")))
+    assert make_agent("bc-seq2seq", tmp_path).cfg.arch == "seq2seq"
+
+
 def test_unknown_arch_and_bad_settings_in_the_config():
     with pytest.raises(ValueError, match="unknown arch 'rnn'"):
         BCConfig(arch="rnn")
@@ -69,11 +92,14 @@ def test_unknown_arch_and_bad_settings_in_the_config():
         BCConfig(image_size=50)
     with pytest.raises(ValueError, match=r"unknown fields \['colour'\]"):
         BCConfig.from_dict({"colour": 1})
+    with pytest.raises(ValueError, match="seq2seq needs an even d_model"):
+        BCConfig(arch="seq2seq", d_model=63, heads=1)
 
 
-def test_resumed_training_equals_an_uninterrupted_run(one_demo, tmp_path):
+@pytest.mark.parametrize("arch", ["et", "seq2seq"])
+def test_resumed_training_equals_an_uninterrupted_run(one_demo, tmp_path, arch):
     torch.set_num_threads(1)
-    cfg = tiny_config(steps=6, dropout=0.1, jitter=0.1, checkpoint_every=2)
+    cfg = tiny_config(arch=arch, steps=6, dropout=0.1, jitter=0.1, checkpoint_every=2)
     demos = load_demos(one_demo, cfg.image_size, cfg.grid)
     train_bc(one_demo, tmp_path / "whole", cfg, progress=False, demos=demos)
     first = train_bc(one_demo, tmp_path / "split", cfg, progress=False, demos=demos,
@@ -94,4 +120,7 @@ def test_resuming_with_other_settings_is_refused(one_demo, tmp_path):
     train_bc(one_demo, tmp_path, cfg, progress=False, demos=demos)
     with pytest.raises(ckpt.CheckpointError, match=r"other settings: d_model 64 != 32"):
         train_bc(one_demo, tmp_path, tiny_config(steps=4, d_model=32), progress=False,
+                 demos=demos)
+    with pytest.raises(ckpt.CheckpointError, match=r"other settings: arch 'et' != 'seq2seq'"):
+        train_bc(one_demo, tmp_path, tiny_config(steps=4, arch="seq2seq"), progress=False,
                  demos=demos)
