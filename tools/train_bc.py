@@ -1,8 +1,9 @@
-"""``ecl train bc``: the behaviour-cloning baseline (E.T.-style) on demonstrations. Every
-flag but ``--data``, ``--out``, ``--limit``, ``--threads`` and ``--no-progress`` is a field of
+"""``ecl train bc``: the behaviour-cloning baselines (``--arch et``: E.T.-style;
+``--arch seq2seq``: ALFRED's Seq2Seq) on demonstrations. Every flag but ``--data``,
+``--out``, ``--limit``, ``--threads`` and ``--no-progress`` is a field of
 :class:`ecl_baselines.bc.config.BCConfig`, with its default stated there once.
 
-    ecl train bc --data runs/data --out runs/models [--arch et] [--steps 3000]
+    ecl train bc --data runs/data --out runs/models [--arch et|seq2seq] [--steps 3000]
 
 The policy goes to ``OUT/bc_<arch>/policy.pt`` (rerunning resumes from it), where
 ``ecl evaluate --agent bc-<arch> --models OUT`` finds it.

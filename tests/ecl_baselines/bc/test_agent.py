@@ -18,8 +18,8 @@ from ecl_sim.agent import EpisodeStart, check_agent
 from .conftest import tiny_config
 
 
-def _save_policy(model_dir, favour: str | None = None):
-    cfg = tiny_config()
+def _save_policy(model_dir, favour: str | None = None, arch: str = "et"):
+    cfg = tiny_config(arch=arch)
     model = build_policy(cfg)
     if favour:  # make the untrained policy always choose this action
         with torch.no_grad():
@@ -28,10 +28,10 @@ def _save_policy(model_dir, favour: str | None = None):
                           "model": model.state_dict(), "optimizer": {}, "step": 0})
 
 
-@pytest.mark.parametrize("size", [64, 160, 96])
-def test_agent_acts_on_frames_of_any_size(tmp_path, size):
-    _save_policy(tmp_path / "bc_et", favour="PickupObject")
-    agent = make_agent("bc-et", tmp_path)
+@pytest.mark.parametrize("size, arch", [(64, "et"), (160, "et"), (96, "et"), (96, "seq2seq")])
+def test_agent_acts_on_frames_of_any_size(tmp_path, size, arch):
+    _save_policy(tmp_path / f"bc_{arch}", favour="PickupObject", arch=arch)
+    agent = make_agent(f"bc-{arch}", tmp_path)
     assert check_agent(agent) == "sensors"
     agent.reset(EpisodeStart("put a mug in the sink", ["go to the mug"], size, size))
     rng = np.random.default_rng(0)
@@ -82,14 +82,16 @@ def test_train_bc_flags_are_the_config_fields():
         build_parser().parse_args(["train", "bc", "--data", "D", "--out", "M", "--arch", "rnn"])
 
 
-def test_ecl_train_bc_writes_the_policy_and_its_provenance(one_demo, tmp_path):
+@pytest.mark.parametrize("arch", ["et", "seq2seq"])
+def test_ecl_train_bc_writes_the_policy_and_its_provenance(one_demo, tmp_path, arch):
     from tools.cli import main
     tiny = ["--widths", "8", "16", "32", "64", "--d-model", "64", "--layers", "1",
             "--ff-dim", "64", "--batch", "1", "--steps", "2"]
     assert main(["train", "bc", "--data", str(one_demo), "--out", str(tmp_path),
-                 "--no-progress", *tiny]) == 0
-    assert (tmp_path / "bc_et" / "policy.pt").is_file()
-    assert (tmp_path / "bc_et" / "provenance.json").is_file()
+                 "--arch", arch, "--no-progress", *tiny]) == 0
+    assert (tmp_path / f"bc_{arch}" / "policy.pt").is_file()
+    assert (tmp_path / f"bc_{arch}" / "provenance.json").is_file()
+    assert ckpt.load(tmp_path / f"bc_{arch}")[1].arch == arch
     assert not (tmp_path / "provenance.json").exists()
 
 
