@@ -196,6 +196,13 @@ def cmd_paper(args) -> None:
                                 "ecl-geometric", "bc-et"],
                 ["test_seen", "test_unseen"],
                 budget="paper", fusion_ablation=("ecl-oracle",))
+    # the paper's Table 3: exist / count questions on fixed explorations
+    from tools.paper_reasoning import run_reasoning
+    out = Path(args.out)
+    table = run_reasoning(out, out / "models", ["test_seen", "test_unseen"])
+    with open(out / "results.md", "a") as f:
+        f.write("\n## Concept reasoning (exist / count)\n\n" + table + "\n")
+    print(table)
 
 
 def _add_loop_arguments(p, out: str, episodes: int, eval_episodes: int) -> None:
