@@ -119,8 +119,7 @@ def colour_regions(rgb: np.ndarray, tau: float = SNAP_TAU) -> np.ndarray:
     pixels none of whose 4 neighbours differs by ``tau`` or more in any channel (0 = the
     edge pixels between regions, 1.. = regions)."""
     a = rgb.astype(np.int16)
-    dx = np.abs(np.diff(a, axis=1)).max(2) >= tau
-    dy = np.abs(np.diff(a, axis=0)).max(2) >= tau
+    dx, dy = _steps(np.diff(a, axis=1), tau), _steps(np.diff(a, axis=0), tau)
     edge = np.zeros(rgb.shape[:2], bool)
     edge[:, 1:] |= dx
     edge[:, :-1] |= dx
@@ -128,6 +127,13 @@ def colour_regions(rgb: np.ndarray, tau: float = SNAP_TAU) -> np.ndarray:
     edge[:-1] |= dy
     _, regions = cv2.connectedComponents((~edge).astype(np.uint8), connectivity=4)
     return regions.astype(np.int32)
+
+
+def _steps(diff: np.ndarray, tau: float) -> np.ndarray:
+    """Where any channel of a colour difference [..., 3] reaches ``tau`` (the channel
+    maximum taken pairwise: numpy's reduction over a trailing axis of 3 is 5x slower)."""
+    d = np.abs(diff)
+    return np.maximum(np.maximum(d[..., 0], d[..., 1]), d[..., 2]) >= tau
 
 
 def snap_to_regions(labels: np.ndarray, regions: np.ndarray,
