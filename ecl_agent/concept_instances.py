@@ -75,23 +75,53 @@ def extract_instances(data, split: str, proposal_model, stride: int = 1,
     for the same trajectory folders) and gives the same result as one that did not."""
     from ecl_sim import dataset as ds
     dirs = [str(d) for d in ds.trajectory_dirs(data, split)]
-    chunks: list[dict] = []
-    if partial is not None and Path(partial).exists():
-        saved = checkpoint.load(partial)["model"]
-        if list(saved["dirs"]) == dirs:
-            chunks = list(saved["chunks"])
-    bar = tqdm(total=len(dirs), initial=len(chunks), desc=f"instance features ({split})",
-               disable=not progress)
-    for t in range(len(chunks), len(dirs)):
-        chunks.append(_trajectory_instances(dirs[t], t, proposal_model, stride, depth_model))
-        bar.update(1)
-        if partial is not None and (t + 1) % save_every == 0 and t + 1 < len(dirs):
-            checkpoint.save(partial, {"model": {"dirs": dirs, "chunks": chunks}})
-    bar.close()
+    chunks = per_trajectory(dirs, lambda d, t: _trajectory_instances(
+        d, t, proposal_model, stride, depth_model), f"instance features ({split})",
+        progress, partial, save_every)
     chunks = chunks or [_rows({k: [] for k in ("features", "frame", "instance", "area")}, 0)]
     out = {k: torch.cat([c[k] for c in chunks]) for k in chunks[0]}
     out["dirs"] = dirs
     return out
+
+
+def per_trajectory(dirs: list[str], extract, desc: str, progress: bool = True,
+                   partial=None, save_every: int = 20) -> list:
+    """``[extract(dir, index) for each trajectory folder]``, with a progress bar;
+    ``partial``: the results so far are saved there every ``save_every`` trajectories
+    (atomically), and a run that stopped resumes from it when it was written for the same
+    folders, to the same result as one that did not stop."""
+    chunks: list = []
+    if partial is not None and Path(partial).exists():
+        saved = checkpoint.load(partial)["model"]
+        if list(saved["dirs"]) == dirs:
+            chunks = list(saved["chunks"])
+    bar = tqdm(total=len(dirs), initial=len(chunks), desc=desc, disable=not progress)
+    for t in range(len(chunks), len(dirs)):
+        chunks.append(extract(dirs[t], t))
+        bar.update(1)
+        if partial is not None and (t + 1) % save_every == 0 and t + 1 < len(dirs):
+            checkpoint.save(partial, {"model": {"dirs": dirs, "chunks": chunks}})
+    bar.close()
+    return chunks
+
+
+def cached(path: Path, extract) -> dict:
+    """The cache at ``path``, or ``extract(partial)`` saved there (``partial``: the file
+    beside it a stopped extraction resumes from, removed once the cache is written)."""
+    if path.exists():
+        return checkpoint.load(path)["model"]
+    partial = path.with_name(path.stem + ".partial.pt")
+    cache = extract(partial)
+    checkpoint.save(path, {"model": cache})
+    partial.unlink(missing_ok=True)
+    return cache
+
+
+def split_key(data, split: str) -> str:
+    """A hash of the trajectory folders a split holds (a split that grew gets a new one)."""
+    from ecl_sim import dataset as ds
+    return hashlib.sha256("\n".join(
+        Path(d).name for d in ds.trajectory_dirs(data, split)).encode()).hexdigest()
 
 
 def frame_horizon(traj_data: dict, frame: int) -> float:
@@ -109,11 +139,8 @@ def cached_instances(data, split: str, proposals_dir, stride: int = 1,
     ``encoder_dir``: the features come from that object encoder (and the key names it)."""
     from ecl_agent import metric_cues as mc
     from ecl_agent.proposals import ProposalModel, checkpoint_key
-    from ecl_sim import dataset as ds
-    trajectories = hashlib.sha256("\n".join(
-        Path(d).name for d in ds.trajectory_dirs(data, split)).encode()).hexdigest()
     parts = ["instances", str(Path(data).resolve()), split, stride,
-             *checkpoint_key(proposals_dir, encoder_dir), trajectories]
+             *checkpoint_key(proposals_dir, encoder_dir), split_key(data, split)]
     depth_model = None
     if depth_dir is not None:
         from ecl_agent.depth import CHECKPOINT as DCK, DepthModel
@@ -122,12 +149,6 @@ def cached_instances(data, split: str, proposals_dir, stride: int = 1,
         parts += ["cues", mc.VERSION, str(dk.resolve()), dk.stat().st_mtime_ns, dk.stat().st_size]
     key = hashlib.sha256(json.dumps(parts).encode()).hexdigest()[:16]
     path = Path(proposals_dir) / "feature_cache" / f"instances_{split}_{key}.pt"
-    if path.exists():
-        return checkpoint.load(path)["model"]
-    partial = path.with_name(path.stem + ".partial.pt")
-    cache = extract_instances(data, split, ProposalModel.load(proposals_dir, encoder_dir),
-                              stride, progress,
-                              depth_model=depth_model, partial=partial)
-    checkpoint.save(path, {"model": cache})
-    partial.unlink(missing_ok=True)
-    return cache
+    return cached(path, lambda partial: extract_instances(
+        data, split, ProposalModel.load(proposals_dir, encoder_dir), stride, progress,
+        depth_model=depth_model, partial=partial))

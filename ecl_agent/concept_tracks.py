@@ -36,10 +36,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from tqdm import tqdm
 
-from ecl_agent import checkpoint
 from ecl_agent import concept_propagation as cp
+from ecl_agent.concept_instances import cached, per_trajectory, split_key
 from ecl_agent.concept_model import FEATURE_DIM
 from ecl_agent.perception import held_index
 
@@ -275,19 +274,9 @@ def extract_tracks(data, split: str, proposal_model, depth_model, stride: int = 
     run resumes from it to the same result."""
     from ecl_sim import dataset as ds
     dirs = [str(d) for d in ds.trajectory_dirs(data, split)]
-    chunks: list[dict] = []
-    if partial is not None and Path(partial).exists():
-        saved = checkpoint.load(partial)["model"]
-        if list(saved["dirs"]) == dirs:
-            chunks = list(saved["chunks"])
-    bar = tqdm(total=len(dirs), initial=len(chunks), desc=f"tracked proposals ({split})",
-               disable=not progress)
-    for t in range(len(chunks), len(dirs)):
-        chunks.append(track_trajectory(dirs[t], t, proposal_model, depth_model, stride))
-        bar.update(1)
-        if partial is not None and (t + 1) % save_every == 0 and t + 1 < len(dirs):
-            checkpoint.save(partial, {"model": {"dirs": dirs, "chunks": chunks}})
-    bar.close()
+    chunks = per_trajectory(dirs, lambda d, t: track_trajectory(
+        d, t, proposal_model, depth_model, stride), f"tracked proposals ({split})",
+        progress, partial, save_every)
     if not chunks:
         chunks = [{**_rows({k: [] for k in ("features", "frame", "instance", "area")}, 0),
                    "anchors": {}, "opened": set(), "tracks": 0}]
@@ -307,24 +296,16 @@ def cached_tracks(data, split: str, proposals_dir, depth_dir, stride: int = 1,
     from ecl_agent import metric_cues as mc
     from ecl_agent.depth import CHECKPOINT as DCK, DepthModel
     from ecl_agent.proposals import ProposalModel, checkpoint_key
-    from ecl_sim import dataset as ds
     if depth_dir is None:
         raise ValueError("the geometric tracker needs a depth network (--depth-dir): its "
                          "predicted depth places the proposals")
-    trajectories = hashlib.sha256("\n".join(
-        Path(d).name for d in ds.trajectory_dirs(data, split)).encode()).hexdigest()
     dk = Path(depth_dir) / f"{DCK}.pt"
     parts = ["tracks", TRACKS_VERSION, TRACK_RADIUS, TRACK_SIZE_RATIO, mc.VERSION,
              str(Path(data).resolve()), split, stride,
-             *checkpoint_key(proposals_dir, encoder_dir), trajectories,
+             *checkpoint_key(proposals_dir, encoder_dir), split_key(data, split),
              str(dk.resolve()), dk.stat().st_mtime_ns, dk.stat().st_size]
     key = hashlib.sha256(json.dumps(parts).encode()).hexdigest()[:16]
     path = Path(proposals_dir) / "feature_cache" / f"tracks_{split}_{key}.pt"
-    if path.exists():
-        return checkpoint.load(path)["model"]
-    partial = path.with_name(path.stem + ".partial.pt")
-    cache = extract_tracks(data, split, ProposalModel.load(proposals_dir, encoder_dir),
-                           DepthModel.load(depth_dir), stride, progress, partial=partial)
-    checkpoint.save(path, {"model": cache})
-    partial.unlink(missing_ok=True)
-    return cache
+    return cached(path, lambda partial: extract_tracks(
+        data, split, ProposalModel.load(proposals_dir, encoder_dir),
+        DepthModel.load(depth_dir), stride, progress, partial=partial))

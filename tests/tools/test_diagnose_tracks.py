@@ -4,18 +4,10 @@ geometric tracker's labels are all right; shifting the depth breaks the tracks."
 import json
 
 import numpy as np
-import pytest
 
 from tests.ecl_agent.test_concept_tracks import _PerfectDepth, _PerfectProposals
+from tests.ecl_agent.test_concept_tracks import one_demo as demo  # noqa: F401 (a fixture)
 from tools.cli import build_parser
-
-
-@pytest.fixture(scope="module")
-def demo(tmp_path_factory):
-    from ecl_sim.generate import generate
-    root = tmp_path_factory.mktemp("diag_tracks")
-    generate("train", 1, root, workers=0, width=64, height=64, progress=False)
-    return root
 
 
 def _frames(root):
