@@ -2,10 +2,9 @@
 (:mod:`ecl_sim.agent`), access ``sensors`` (it reads ``rgb`` only).
 
 On ``reset`` it encodes the instruction (goal, then the steps) once; on each ``act`` it
-encodes the new frame (resized to the policy's side), runs the policy (E.T.'s causal
-transformer, or Seq2Seq's decoder from its start state) over the last ``max_frames`` time
-steps and takes the most likely action (greedy: its actions
-depend on nothing but the episode). For an interaction, the pointer's best cell becomes
+encodes the new frame (resized to the policy's side), runs E.T.'s causal transformer
+over the last ``max_frames`` time steps, or steps Seq2Seq's decoder once, and takes the
+most likely action (greedy: its actions depend on nothing but the episode). For an interaction, the pointer's best cell becomes
 a pixel mask of the full frame (:func:`ecl_baselines.bc.masks.cell_mask`).
 
 As E.T.'s evaluation does ("obstruction detection"), a ``MoveAhead`` chosen right after
@@ -45,11 +44,13 @@ class BCAgent:
         self._lang = None
         self._vecs: list[torch.Tensor] = []
         self._prev: list[int] = []
+        self._state = None  # a recurrent policy's state (seq2seq)
 
     def reset(self, start) -> None:
         text = instruction_text(start.instruction, start.step_instructions)
         self._lang = torch.from_numpy(self.tokens.states([text])[0]).unsqueeze(0)
         self._vecs, self._prev = [], [START]
+        self._state = None
 
     @torch.no_grad()
     def act(self, observation: dict) -> dict:
@@ -58,13 +59,7 @@ class BCAgent:
         rgb = np.asarray(observation["rgb"])
         x = to_tensor(resize_frame(rgb, self.cfg.image_size)).unsqueeze(0)
         vec, skips = self.model.frames(x)
-        self._vecs.append(vec[0])
-        keep = self.cfg.max_frames
-        vecs = torch.stack(self._vecs[-keep:]).unsqueeze(0)
-        prev = torch.tensor(self._prev[-keep:]).unsqueeze(0)
-        n_lang, n_time = self._lang.shape[1], vecs.shape[1]
-        hidden = self.model(self._lang, torch.zeros(1, n_lang, dtype=torch.bool), vecs, prev,
-                            torch.zeros(1, n_time, dtype=torch.bool))[0, -1]
+        hidden = self._hidden(vec[0])
         logits = self.model.action_logits(hidden)
         index = int(logits.argmax())
         if (self.turn_when_blocked and index == MOVE_AHEAD
@@ -83,6 +78,24 @@ class BCAgent:
             support = (prob >= self.support_share * prob[cell]).view(
                 self.cfg.grid, self.cfg.grid).numpy()
         return {"action": name, "mask": cell_mask(rgb, cell, self.cfg.grid, support)}
+
+    def _hidden(self, vec: torch.Tensor) -> torch.Tensor:
+        """The policy's output [d] for the newest frame: a recurrent policy steps its
+        state; the transformer reruns over the last ``max_frames`` steps."""
+        if hasattr(self.model, "step"):
+            if self._state is None:
+                pad = torch.zeros(1, self._lang.shape[1], dtype=torch.bool)
+                self._state = self.model.start(self._lang, pad)
+            out, self._state = self.model.step(self._state, vec.unsqueeze(0),
+                                               torch.tensor([self._prev[-1]]))
+            return out[0]
+        self._vecs.append(vec)
+        keep = self.cfg.max_frames
+        vecs = torch.stack(self._vecs[-keep:]).unsqueeze(0)
+        prev = torch.tensor(self._prev[-keep:]).unsqueeze(0)
+        n_lang, n_time = self._lang.shape[1], vecs.shape[1]
+        return self.model(self._lang, torch.zeros(1, n_lang, dtype=torch.bool), vecs, prev,
+                          torch.zeros(1, n_time, dtype=torch.bool))[0, -1]
 
 
 def load_agent(model_dir: str | Path, name: str = "bc-et") -> BCAgent:

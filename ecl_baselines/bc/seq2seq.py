@@ -11,8 +11,9 @@ trained from scratch, not frozen ResNet-18 conv features; the instruction is Min
 token states (frozen), not word embeddings learned with the model; there is no subgoal
 monitor (only the progress monitor), no mask decoder (the pointer picks a cell, and the
 agent's mask is its colour region) and the action head is one linear layer, not the
-model's separate decoders. The decoder runs over a window of at most ``max_frames``
-steps from a zero cell state, as training windows do.
+model's separate decoders. Training runs the decoder over windows of at most
+``max_frames`` steps; the agent steps it once per frame over the whole episode, as
+ALFRED's evaluation does (:meth:`Seq2SeqPolicy.step`, constant cost per step).
 """
 
 from __future__ import annotations
@@ -72,18 +73,32 @@ class Seq2SeqPolicy(nn.Module):
             raise ValueError(f"sequence of {n_lang} tokens and {n_time} frames exceeds "
                              f"max_tokens {self.cfg.max_tokens} / max_frames "
                              f"{self.cfg.max_frames}")
+        state = self.start(lang, lang_pad)
+        outs = []
+        for t in range(n_time):
+            out, state = self.step(state, frame_vecs[:, t], prev_actions[:, t])
+            outs.append(out)
+        return torch.stack(outs, 1)
+
+    def start(self, lang: torch.Tensor, lang_pad: torch.Tensor) -> dict:
+        """The decoder's state before the first step: the encoded instruction, the hidden
+        state from its mean (through a tanh layer), a zero cell state."""
         enc = self.encode(lang, lang_pad)
         real = (~lang_pad).unsqueeze(-1).float()
         pooled = (enc * real).sum(1) / real.sum(1).clamp(min=1)
         h = torch.tanh(self.init_h(pooled))
-        c = torch.zeros_like(h)
-        inputs = self.drop(torch.cat([frame_vecs, self.act_emb(prev_actions)], -1))
-        outs = []
-        for t in range(n_time):
-            ctx = self.attend(h, enc, lang_pad)
-            h, c = self.decoder(torch.cat([inputs[:, t], ctx], -1), (h, c))
-            outs.append(torch.cat([self.drop(h), ctx, inputs[:, t]], -1))
-        return self.out(torch.stack(outs, 1))
+        return {"enc": enc, "lang_pad": lang_pad, "h": h, "c": torch.zeros_like(h)}
+
+    def step(self, state: dict, frame_vec: torch.Tensor,
+             prev_action: torch.Tensor) -> tuple[torch.Tensor, dict]:
+        """One decoder step: frame_vec [B, d], prev_action [B] -> (output [B, d], the next
+        state). ``forward`` is :meth:`start` then this at every step; the agent calls it
+        once per frame."""
+        x = self.drop(torch.cat([frame_vec, self.act_emb(prev_action)], -1))
+        ctx = self.attend(state["h"], state["enc"], state["lang_pad"])
+        h, c = self.decoder(torch.cat([x, ctx], -1), (state["h"], state["c"]))
+        out = self.out(torch.cat([self.drop(h), ctx, x], -1))
+        return out, {**state, "h": h, "c": c}
 
     def action_logits(self, hidden: torch.Tensor) -> torch.Tensor:
         return self.action_head(hidden)

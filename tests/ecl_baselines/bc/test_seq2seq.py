@@ -1,5 +1,6 @@
 """The Seq2Seq policy on its own: the step at ``t`` reads nothing after ``t``, padding
-(of the instruction or of a shorter episode in the batch) changes no real step, and
+(of the instruction or of a shorter episode in the batch) changes no real step, stepping
+the decoder one frame at a time (as the agent does) gives the whole sequence's output, and
 training adds the progress monitor's loss towards ``(t + 1) / T`` (E.T. has none)."""
 
 from __future__ import annotations
@@ -58,6 +59,18 @@ def test_padding_changes_no_real_step():
     alone = _run(model, lang[1:, :5], vecs[1:, :6], prev[1:, :6])
     assert torch.allclose(batched[1, :6], alone[0], atol=1e-5)
     assert torch.allclose(batched[0], _run(model, lang[:1], vecs[:1], prev[:1])[0], atol=1e-5)
+
+
+def test_stepping_the_decoder_equals_the_whole_sequence():
+    torch.manual_seed(0)
+    model = build_policy(tiny_config(arch="seq2seq")).eval()
+    lang, vecs, prev = _inputs(1, 6, 8)
+    full = _run(model, lang, vecs, prev)
+    with torch.no_grad():
+        state = model.start(lang, torch.zeros(1, 6, dtype=torch.bool))
+        for t in range(8):
+            out, state = model.step(state, vecs[:, t], prev[:, t])
+            assert torch.allclose(out, full[:, t], atol=1e-5), t
 
 
 def test_too_long_a_sequence_is_refused():
