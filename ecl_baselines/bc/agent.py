@@ -1,11 +1,12 @@
-"""``BCAgent``: the trained policy (either architecture) behind the benchmark's agent protocol
-(:mod:`ecl_sim.agent`), access ``sensors`` (it reads ``rgb`` only).
+"""``BCAgent``: the trained policy (either architecture) behind the benchmark's agent
+protocol (:mod:`ecl_sim.agent`), access ``sensors`` (it reads ``rgb`` only).
 
 On ``reset`` it encodes the instruction (goal, then the steps) once; on each ``act`` it
 encodes the new frame (resized to the policy's side), runs E.T.'s causal transformer
 over the last ``max_frames`` time steps, or steps Seq2Seq's decoder once, and takes the
-most likely action (greedy: its actions depend on nothing but the episode). For an interaction, the pointer's best cell becomes
-a pixel mask of the full frame (:func:`ecl_baselines.bc.masks.cell_mask`).
+most likely action (greedy: its actions depend on nothing but the episode). For an
+interaction, the pointer's best cell becomes a pixel mask of the full frame
+(:func:`ecl_baselines.bc.masks.cell_mask`).
 
 As E.T.'s evaluation does ("obstruction detection"), a ``MoveAhead`` chosen right after
 a failed action becomes whichever of ``RotateLeft`` / ``RotateRight`` the policy rates
