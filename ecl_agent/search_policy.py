@@ -32,8 +32,9 @@ from ecl_agent.search_policy_data import Window
 POLICY_FILE = "search_policy.pt"
 FORMAT = "ecl-search-policy"
 VERSION = 1
-# training settings a resumed run may change without training another model
-RESUMABLE = ("steps", "checkpoint_every")
+# settings a resumed run may change without training another model (min_explored is
+# read at inference only)
+RESUMABLE = ("steps", "checkpoint_every", "min_explored")
 
 
 @dataclass(frozen=True)
