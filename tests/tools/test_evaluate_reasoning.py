@@ -3,6 +3,8 @@ calibration on a valid split only, and the video answerer skipped without a mode
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 
 import pytest
@@ -20,13 +22,20 @@ def lines(capsys) -> list[dict]:
 
 @pytest.fixture(scope="module")
 def first_run(tmp_path_factory):
+    """A calibrated run into a fresh directory, made by the fixture itself: under
+    ``pytest -n`` the tests of this module may land on different workers, each of which
+    builds its own fixture."""
     out = tmp_path_factory.mktemp("reasoning")
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        assert main(TINY + ["--out", str(out), "--calibrate"]) == 0
+    (out / "stdout.txt").write_text(printed.getvalue())
     return out
 
 
-def test_one_json_line_per_agent_with_the_figures(first_run, capsys):
-    assert main(TINY + ["--out", str(first_run), "--calibrate"]) == 0
-    got = {r["agent"]: r for r in lines(capsys)}
+def test_one_json_line_per_agent_with_the_figures(first_run):
+    printed = (first_run / "stdout.txt").read_text().splitlines()
+    got = {r["agent"]: r for r in (json.loads(s) for s in printed if s.startswith("{"))}
     assert set(got) == {"random", "ecl-oracle"}
     for r in got.values():
         assert r["split"] == "valid_seen" and r["n_exist"] == 2 and r["n_count"] == 2
