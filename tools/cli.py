@@ -192,8 +192,9 @@ def cmd_paper(args) -> None:
     """The full-size configuration: the paper's Table 1 on test_seen and test_unseen."""
     # the fusion ablation on the oracle: the learned agents fail on grounding, and at
     # their success rates 40 episodes cannot tell two fusion rules apart
-    closed_loop(args, FLOORS + ["ecl-oracle", "ecl", "ecl-depth", "ecl-paper-recipe",
-                                "ecl-geometric", "bc-et"],
+    closed_loop(args, FLOORS + ["ecl-oracle", "ecl-oracle-policy", "ecl", "ecl-depth",
+                                "ecl-depth-policy", "ecl-paper-recipe", "ecl-geometric",
+                                "bc-et", "bc-seq2seq"],
                 ["test_seen", "test_unseen"],
                 budget="paper", fusion_ablation=("ecl-oracle",))
     # the paper's Table 3: exist / count questions on fixed explorations

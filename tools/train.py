@@ -35,7 +35,8 @@ DEMO_STEPS = {"parser": 300, "depth": 400, "depth_supervised": 300, "proposals":
               "encoder": 300, "concepts": 500}
 PAPER_STEPS = {"parser": 1500, "depth": 6000, "depth_supervised": 6000, "proposals": 6000,
                "encoder": 1500, "concepts": 500, "concepts_paper": 1500,
-               "concepts_geometric": 500, "bc": 2400}
+               "concepts_geometric": 500, "bc": 2400, "bc_seq2seq": 2400,
+               "search_policy": 1200}
 BUDGETS = {"demo": DEMO_STEPS, "paper": PAPER_STEPS}
 
 
@@ -154,6 +155,12 @@ def _plan(data: Path, out: Path, steps: dict) -> list[tuple[str, str, list[str],
                      ("depth", "proposals", "encoder")))
     if "bc" in s:   # the end-to-end baseline (ecl_baselines/bc): OUT/bc_et, no ECL module
         plan.append(("bc_et", "bc", _paths(data=data, out=out) + to_argv(s["bc"]), ()))
+    if "bc_seq2seq" in s:   # ALFRED's Seq2Seq in small: OUT/bc_seq2seq
+        plan.append(("bc_seq2seq", "bc", _paths(data=data, out=out)
+                     + to_argv(s["bc_seq2seq"]), ()))
+    if "search_policy" in s:   # the learned search policy (GT maps of the train scenes)
+        plan.append(("search_policy", "search-policy", _paths(out=out / "search_policy")
+                     + to_argv(s["search_policy"]), ()))
     return plan
 
 
@@ -166,17 +173,20 @@ def module_settings(steps: dict) -> dict[str, dict]:
     from ecl_agent.depth import DepthConfig
     from ecl_agent.object_encoder import EncoderConfig
     from ecl_agent.proposals import ProposalConfig
+    from ecl_agent.search_policy import SearchPolicyConfig
     from ecl_baselines.bc.config import BCConfig
     from tools.train_perception import RECIPES
     settings = {name: {"steps": n} for name, n in steps.items()}
     settings["encoder"]["words"] = 1.0
     if "bc" in settings:
         settings["bc"]["batch"] = 4   # 2400 steps of 4 demonstrations: about 45 min on 2 cores
+    if "bc_seq2seq" in settings:
+        settings["bc_seq2seq"].update(batch=4, arch="seq2seq")
     classes = {"depth": DepthConfig, "depth_supervised": DepthConfig,
                "proposals": ProposalConfig, "encoder": EncoderConfig,
                "concepts": RECIPES["propagated"], "concepts_paper": RECIPES["paper"],
                "concepts_geometric": RECIPES["propagated"],
-               "bc": BCConfig}
+               "bc": BCConfig, "bc_seq2seq": BCConfig, "search_policy": SearchPolicyConfig}
     for name, values in settings.items():
         cls = classes.get(name)
         if cls is not None:

@@ -91,4 +91,9 @@ def test_train_all_waits_concepts_and_prior_for_the_models_they_read():
     # the end-to-end baseline: paper budget only, on the same data, waiting for nothing
     assert "bc_et" not in plan and paper["bc_et"] == ()
     assert argv["bc_et"][:4] == ["--data", "D", "--out", "O"] and "--batch" in argv["bc_et"]
+    # Seq2Seq beside it, and the learned search policy (scenes only): paper budget only
+    assert "bc_seq2seq" not in plan and paper["bc_seq2seq"] == ()
+    assert argv["bc_seq2seq"][argv["bc_seq2seq"].index("--arch") + 1] == "seq2seq"
+    assert "search_policy" not in plan and paper["search_policy"] == ()
+    assert argv["search_policy"][:2] == ["--out", "O/search_policy"]
     assert budget_steps("demo", 0.5)["depth"] == 200
