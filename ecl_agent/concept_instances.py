@@ -45,10 +45,10 @@ def _trajectory_instances(traj_dir, t: int, proposal_model, stride: int,
         rec["instance"] += [int(k) for k in ids[ids > 0]]
         rec["area"].append(torch.from_numpy(
             o.masks.reshape(len(o), -1).mean(1).astype(np.float32)))
-    return _rows(rec, t)
+    return trajectory_rows(rec, t)
 
 
-def _rows(rec: dict, t: int) -> dict:
+def trajectory_rows(rec: dict, t: int) -> dict:
     """Tensors of one trajectory's rows from per-frame lists (``t``: its index)."""
     n = len(rec["frame"])
     return {"features": (torch.cat(rec["features"]) if rec["features"]
@@ -78,7 +78,8 @@ def extract_instances(data, split: str, proposal_model, stride: int = 1,
     chunks = per_trajectory(dirs, lambda d, t: _trajectory_instances(
         d, t, proposal_model, stride, depth_model), f"instance features ({split})",
         progress, partial, save_every)
-    chunks = chunks or [_rows({k: [] for k in ("features", "frame", "instance", "area")}, 0)]
+    empty = {k: [] for k in ("features", "frame", "instance", "area")}
+    chunks = chunks or [trajectory_rows(empty, 0)]
     out = {k: torch.cat([c[k] for c in chunks]) for k in chunks[0]}
     out["dirs"] = dirs
     return out

@@ -38,8 +38,7 @@ import numpy as np
 import torch
 
 from ecl_agent import concept_propagation as cp
-from ecl_agent.concept_instances import cached, per_trajectory, split_key
-from ecl_agent.concept_model import FEATURE_DIM
+from ecl_agent.concept_instances import cached, per_trajectory, split_key, trajectory_rows
 from ecl_agent.perception import held_index
 
 TRACKS_VERSION = 2
@@ -248,18 +247,8 @@ def track_trajectory(traj_dir, t: int, proposal_model, depth_model, stride: int,
         rec["instance"] += ids
         rec["area"].append(torch.from_numpy(
             props.masks.reshape(len(ids), -1).mean(1).astype(np.float32)))
-    return {**_rows(rec, t), "anchors": majority(votes), "opened": opened,
+    return {**trajectory_rows(rec, t), "anchors": majority(votes), "opened": opened,
             "tracks": len(tracker)}
-
-
-def _rows(rec: dict, t: int) -> dict:
-    n = len(rec["frame"])
-    return {"features": (torch.cat(rec["features"]) if rec["features"]
-                         else torch.zeros(0, FEATURE_DIM).half()),
-            "traj": torch.full((n,), t, dtype=torch.long),
-            "frame": torch.tensor(rec["frame"], dtype=torch.long),
-            "instance": torch.tensor(rec["instance"], dtype=torch.long),
-            "area": torch.cat(rec["area"]) if rec["area"] else torch.zeros(0)}
 
 
 TENSORS = ("features", "traj", "frame", "instance", "area")
@@ -278,7 +267,8 @@ def extract_tracks(data, split: str, proposal_model, depth_model, stride: int = 
         d, t, proposal_model, depth_model, stride), f"tracked proposals ({split})",
         progress, partial, save_every)
     if not chunks:
-        chunks = [{**_rows({k: [] for k in ("features", "frame", "instance", "area")}, 0),
+        empty = {k: [] for k in ("features", "frame", "instance", "area")}
+        chunks = [{**trajectory_rows(empty, 0),
                    "anchors": {}, "opened": set(), "tracks": 0}]
     out = {k: torch.cat([c[k] for c in chunks]) for k in TENSORS}
     out["dirs"] = dirs
