@@ -7,7 +7,8 @@
 task's program names, how many were seen, proposed, grounded, mapped, reached and acted
 on (:mod:`ecl_agent.funnel`). Per-episode traces go to ``RUN/<agent>/funnel_<split>.json``.
 ``same-actions`` compares two runs' actions (:mod:`tools.diagnose_actions`); ``tracks``
-scores the geometric tracker's labels against the instance ids (:mod:`tools.diagnose_tracks`).
+scores the geometric tracker's labels against the instance ids (:mod:`tools.diagnose_tracks`);
+``proposals`` says where the proposal network loses small objects (:mod:`tools.diagnose_proposals`).
 """
 
 from __future__ import annotations
@@ -40,6 +41,8 @@ def add_arguments(p) -> None:
     diagnose_actions.add_parser(sub)
     from tools import diagnose_tracks  # ecl diagnose tracks
     diagnose_tracks.add_parser(sub)
+    from tools import diagnose_proposals  # ecl diagnose proposals
+    diagnose_proposals.add_parser(sub)
 
 
 # --- what the run holds ---------------------------------------------------------------
