@@ -10,24 +10,14 @@ refused by :class:`CheckpointError`, which names the file and the problem.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
-import torch
-
 from ecl_baselines.bc.config import ARCHS, BCConfig
+from ecl_baselines.checkpoint_io import CheckpointError, read_payload, save_atomic
 
 FORMAT = "ecl-bc-policy"
 VERSION = 1
 FILE = "policy.pt"
-
-
-class CheckpointError(ValueError):
-    """A checkpoint that is missing, unreadable or not one this code can load."""
-
-    def __init__(self, path: Path, problem: str):
-        super().__init__(f"{path}: {problem}")
-        self.path = Path(path)
 
 
 def checkpoint_path(model_dir: str | Path) -> Path:
@@ -36,35 +26,16 @@ def checkpoint_path(model_dir: str | Path) -> Path:
 
 def save(model_dir: str | Path, payload: dict) -> Path:
     """Write ``payload`` (format and version added) to ``model_dir/policy.pt`` atomically."""
-    path = checkpoint_path(model_dir)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    torch.save({**payload, "format": FORMAT, "version": VERSION}, tmp)
-    with open(tmp, "rb") as f:
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-    return path
+    return save_atomic(checkpoint_path(model_dir),
+                       {**payload, "format": FORMAT, "version": VERSION})
 
 
 def load(model_dir: str | Path) -> tuple[dict, BCConfig]:
     """The checkpoint in ``model_dir`` and its config; :class:`CheckpointError` if it is
     missing, unreadable, of another format or version, or of an unknown architecture."""
     path = checkpoint_path(model_dir)
-    if not path.is_file():
-        raise CheckpointError(path, "no such checkpoint; train one with "
-                                    "`ecl train bc --data DATA --out MODELS`")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as e:  # truncated, not a torch file, or pickled code
-        raise CheckpointError(path, f"not a readable checkpoint ({type(e).__name__}: "
-                                    f"{str(e).splitlines()[0][:200]})") from None
-    if not isinstance(payload, dict) or payload.get("format") != FORMAT:
-        got = payload.get("format") if isinstance(payload, dict) else type(payload).__name__
-        raise CheckpointError(path, f"not a behaviour-cloning policy (format {got!r}, "
-                                    f"expected {FORMAT!r})")
-    if payload.get("version") != VERSION:
-        raise CheckpointError(path, f"format version {payload.get('version')!r}; this code "
-                                    f"reads version {VERSION}; retrain it")
+    payload = read_payload(path, FORMAT, VERSION, "behaviour-cloning policy",
+                           "`ecl train bc --data DATA --out MODELS`")
     arch = payload.get("arch")
     if arch not in ARCHS:
         raise CheckpointError(path, f"unknown architecture {arch!r}; this code knows "
