@@ -28,6 +28,7 @@ from ecl_agent import checkpoint
 from ecl_agent.configs import from_dict, refuse_changes, setting
 from ecl_agent.perception import CLASS_INDEX, CLASSES
 from ecl_agent.search_policy_data import Window
+from ecl_agent.search_prior import draw_goal
 
 POLICY_FILE = "search_policy.pt"
 FORMAT = "ecl-search-policy"
@@ -190,12 +191,7 @@ class SearchPolicy:
         n = self.window.n
         ci, cj = (np.clip(c, 0, n - 1) for c in self._window_cells(grid))
         weight = probs[ci, cj].astype(np.float64) * (~explored) * (~obstacle)
-        total = float(weight.sum())
-        if total <= 1e-12:
-            return None
-        k = rng.choice(weight.size, p=(weight / total).reshape(-1))
-        i, j = np.unravel_index(k, weight.shape)
-        return tuple(float(v) for v in grid.cell_to_world(i, j))
+        return draw_goal(weight, grid, rng, min_total=1e-12)
 
     # --- files ------------------------------------------------------------------------------
     @classmethod

@@ -27,6 +27,17 @@ PRIOR_CELL = 0.25
 PRIOR_EXTENT = 8.0
 
 
+def draw_goal(weight: np.ndarray, grid, rng: np.random.Generator, min_total: float):
+    """A cell of ``grid`` drawn with probability proportional to ``weight`` [X, Y], as world
+    (x, y); None when the weights sum to ``min_total`` or less (nowhere left to look)."""
+    total = float(weight.sum())
+    if total <= min_total:
+        return None
+    k = rng.choice(weight.size, p=(weight / total).reshape(-1))
+    i, j = np.unravel_index(k, weight.shape)
+    return tuple(float(v) for v in grid.cell_to_world(i, j))
+
+
 class SearchPrior:
     def __init__(self, maps: np.ndarray, cell: float = PRIOR_CELL,
                  extent: float = PRIOR_EXTENT, count: int = 0):
@@ -68,12 +79,7 @@ class SearchPrior:
         prior = self.maps[CLASS_INDEX[cls]]
         ci, cj = (np.clip(c, 0, prior.shape[0] - 1) for c in self._coarse_cells(grid))
         weight = prior[ci, cj] * (~explored) * (~obstacle)
-        total = float(weight.sum())
-        if total <= 1e-6:
-            return None
-        k = rng.choice(weight.size, p=(weight / total).reshape(-1))
-        i, j = np.unravel_index(k, weight.shape)
-        return tuple(float(v) for v in grid.cell_to_world(i, j))
+        return draw_goal(weight, grid, rng, min_total=1e-6)
 
     def save(self, run_dir: Path) -> Path:
         path = Path(run_dir) / PRIOR_FILE
